@@ -1,0 +1,221 @@
+"""Vectorised, chunked assembly of stiffness and mass into scipy CSR.
+
+DOFs are node-interleaved: DOF 3*a + i is displacement component i (x, y, z) of node a.
+The node-pair sparsity pattern is built once; elements are then processed in chunks, each chunk's
+element matrices computed with array operations, summed per node pair and added into the block
+data, so memory stays bounded by the chunk size and the result arrays. The consistent mass is
+isotropic, M = M_s (x) I3, so only the scalar node-pair mass M_s is integrated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+import scipy.sparse as sp
+
+from wheelflex.errors import InputError
+
+from .geometry import element_geometry
+from .materials import Material
+from .mesh import Mesh
+from .progress import progress_bar
+
+Materials = Material | Mapping[str, Material]
+
+#: elements per chunk: about 30 kB of work arrays per Tet10, so a chunk stays near 250 MB
+CHUNK = 8192
+
+
+@dataclass(frozen=True, eq=False)
+class NodePattern:
+    """Sparsity of node pairs (a, b) that share an element, CSR with sorted columns.
+
+    Attributes
+    ----------
+    indptr : ndarray, shape (N + 1,)
+    indices : ndarray, shape (nnz,)
+    keys : ndarray, shape (nnz,)
+        a * N + b for each entry, sorted; used to find where an element pair lands.
+    """
+
+    n_nodes: int
+    indptr: np.ndarray
+    indices: np.ndarray
+    keys: np.ndarray
+
+    @property
+    def nnz(self) -> int:
+        return int(self.indices.size)
+
+    def positions(self, cells: np.ndarray) -> np.ndarray:
+        """Entry index of each element node pair, shape (e, n, n)."""
+        keys = cells[:, :, None] * self.n_nodes + cells[:, None, :]
+        return np.searchsorted(self.keys, keys)
+
+
+def node_pattern(mesh: Mesh) -> NodePattern:
+    """The node-pair pattern of ``mesh`` (every pair of nodes of one element)."""
+    n = mesh.n_nodes
+    unique_parts = []
+    for start in range(0, mesh.n_elements, 4 * CHUNK):
+        c = mesh.cells[start : start + 4 * CHUNK]
+        unique_parts.append(np.unique((c[:, :, None] * n + c[:, None, :]).ravel()))
+    keys = np.unique(np.concatenate(unique_parts))
+    rows = keys // n
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+    index_dtype = np.int32 if 9 * keys.size < np.iinfo(np.int32).max else np.int64
+    return NodePattern(n, indptr, (keys % n).astype(index_dtype), keys)
+
+
+def element_materials(mesh: Mesh, materials: Materials) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-element (E, nu, rho) arrays from one material or a mapping block name -> material."""
+    if isinstance(materials, Material):
+        table = [materials] * len(mesh.block_names)
+    else:
+        missing = [b for b in mesh.block_names if b not in materials]
+        if missing:
+            raise InputError("no material given for this volume block", mesh.source, missing[0])
+        table = [materials[b] for b in mesh.block_names]
+    props = np.array([(m.E, m.nu, m.rho) for m in table])[mesh.cell_blocks]
+    return props[:, 0], props[:, 1], props[:, 2]
+
+
+def accumulate(target: np.ndarray, positions: np.ndarray, values: np.ndarray) -> None:
+    """target[positions] += values, summing repeated positions (values: (m,) or (m, k))."""
+    order = np.argsort(positions, kind="stable")
+    sorted_pos = positions[order]
+    starts = np.flatnonzero(np.r_[True, sorted_pos[1:] != sorted_pos[:-1]])
+    target[sorted_pos[starts]] += np.add.reduceat(values[order], starts, axis=0)
+
+
+def element_chunks(mesh: Mesh, desc: str, progress: bool):
+    starts = range(0, mesh.n_elements, CHUNK)
+    for start in progress_bar(starts, desc=desc, unit="chunk", enabled=progress):
+        yield np.arange(start, min(start + CHUNK, mesh.n_elements))
+
+
+def element_stiffness(mesh: Mesh, elements: np.ndarray, lam: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """Element stiffness blocks Ke[e, a, b, i, j] (N/m) of isotropic elasticity.
+
+    K_ab,ij = int( lam dNa/dx_i dNb/dx_j + mu dNa/dx_j dNb/dx_i + mu delta_ij grad Na . grad Nb ) dV
+    """
+    rule = mesh.element.stiffness_rule
+    det, grad = element_geometry(mesh, elements, rule.points)
+    e, q, n, _ = grad.shape
+    weighted = grad * (det * rule.weights)[:, :, None, None]
+    # P[(a,i), (b,j)] = sum_q w |J| dNa/dx_i dNb/dx_j
+    P = np.matmul(weighted.reshape(e, q, 3 * n).transpose(0, 2, 1), grad.reshape(e, q, 3 * n))
+    P = P.reshape(e, n, 3, n, 3).transpose(0, 1, 3, 2, 4)  # (e, a, b, i, j)
+    trace = np.einsum("eabkk->eab", P)
+    Ke = lam[:, None, None, None, None] * P + mu[:, None, None, None, None] * P.transpose(0, 1, 2, 4, 3)
+    Ke[..., [0, 1, 2], [0, 1, 2]] += (mu[:, None, None] * trace)[..., None]
+    return Ke
+
+
+def element_scalar_mass(mesh: Mesh, elements: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """Scalar consistent element mass M_s[e, a, b] = int rho Na Nb dV, kg."""
+    rule = mesh.element.mass_rule
+    det, _ = element_geometry(mesh, elements, rule.points)
+    N = mesh.element.shape(rule.points)  # (q, n)
+    n = N.shape[1]
+    w = det * rule.weights * rho[:, None]  # (e, q)
+    return (w @ (N[:, :, None] * N[:, None, :]).reshape(len(N), n * n)).reshape(-1, n, n)
+
+
+def assemble_stiffness(
+    mesh: Mesh, materials: Materials, pattern: NodePattern | None = None, progress: bool = False
+) -> sp.csr_matrix:
+    """Global stiffness matrix K, shape (3N, 3N), N/m, CSR with sorted indices."""
+    pattern = pattern or node_pattern(mesh)
+    E, nu, _ = element_materials(mesh, materials)
+    lam = E * nu / ((1 + nu) * (1 - 2 * nu))
+    mu = E / (2 * (1 + nu))
+    blocks = np.zeros((pattern.nnz, 9))
+    for el in element_chunks(mesh, "stiffness", progress):
+        Ke = element_stiffness(mesh, el, lam[el], mu[el])
+        pos = pattern.positions(mesh.cells[el]).ravel()
+        accumulate(blocks, pos, Ke.reshape(-1, 9))
+    bsr = sp.bsr_matrix(
+        (blocks.reshape(-1, 3, 3), pattern.indices, pattern.indptr), shape=(mesh.n_dofs,) * 2
+    )
+    del blocks
+    K = bsr.tocsr()
+    K.has_sorted_indices = True
+    return K
+
+
+def assemble_scalar_mass(
+    mesh: Mesh, materials: Materials, pattern: NodePattern | None = None, progress: bool = False
+) -> sp.csr_matrix:
+    """Scalar consistent mass M_s, shape (N, N), kg, with M = M_s (x) I3."""
+    pattern = pattern or node_pattern(mesh)
+    _, _, rho = element_materials(mesh, materials)
+    data = np.zeros(pattern.nnz)
+    for el in element_chunks(mesh, "mass", progress):
+        Me = element_scalar_mass(mesh, el, rho[el])
+        accumulate(data, pattern.positions(mesh.cells[el]).ravel(), Me.ravel())
+    return sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=(mesh.n_nodes,) * 2)
+
+
+def expand_to_dofs(scalar: sp.csr_matrix) -> sp.csr_matrix:
+    """A scalar node-pair matrix S (N, N) as S (x) I3 (3N, 3N), node-interleaved, CSR."""
+    S = scalar.tocsr()
+    n = S.shape[0]
+    per_row = np.diff(S.indptr)
+    dof_row_len = np.repeat(per_row, 3)
+    indptr = np.zeros(3 * n + 1, dtype=np.int64)
+    np.cumsum(dof_row_len, out=indptr[1:])
+    dof_row = np.repeat(np.arange(3 * n), dof_row_len)
+    entry = S.indptr[dof_row // 3] + (np.arange(indptr[-1]) - indptr[dof_row])
+    indices = (3 * S.indices[entry] + dof_row % 3).astype(S.indices.dtype)
+    out = sp.csr_matrix((S.data[entry], indices, indptr), shape=(3 * n, 3 * n))
+    out.has_sorted_indices = True
+    return out
+
+
+def lumped_mass(mesh: Mesh, materials: Materials) -> np.ndarray:
+    """HRZ lumped mass per DOF, shape (3N,), kg.
+
+    Each element's consistent diagonal is scaled to the element mass (Hinton, Rock and Zienkiewicz),
+    which keeps every nodal mass positive for Tet10, unlike row summing.
+    """
+    _, _, rho = element_materials(mesh, materials)
+    nodal = np.zeros(mesh.n_nodes)
+    for el in element_chunks(mesh, "lumped mass", False):
+        Me = element_scalar_mass(mesh, el, rho[el])
+        diag = np.einsum("eaa->ea", Me)
+        diag *= (Me.sum(axis=(1, 2)) / diag.sum(axis=1))[:, None]
+        np.add.at(nodal, mesh.cells[el].ravel(), diag.ravel())
+    return np.repeat(nodal, 3)
+
+
+@dataclass(frozen=True, eq=False)
+class FEModel:
+    """Assembled matrices of a mesh.
+
+    Attributes
+    ----------
+    mesh : Mesh
+    K : csr_matrix, shape (3N, 3N)
+        Stiffness, N/m.
+    M : csr_matrix, shape (3N, 3N)
+        Consistent mass, kg (M = scalar_mass (x) I3).
+    scalar_mass : csr_matrix, shape (N, N)
+        M_s, kg; the rotating-body operators are built from it.
+    """
+
+    mesh: Mesh
+    K: sp.csr_matrix
+    M: sp.csr_matrix
+    scalar_mass: sp.csr_matrix
+
+
+def assemble(mesh: Mesh, materials: Materials, progress: bool = False) -> FEModel:
+    """Stiffness and consistent mass of ``mesh`` (one verb for the common case)."""
+    pattern = node_pattern(mesh)
+    K = assemble_stiffness(mesh, materials, pattern, progress)
+    Ms = assemble_scalar_mass(mesh, materials, pattern, progress)
+    return FEModel(mesh, K, expand_to_dofs(Ms), Ms)

@@ -1,0 +1,83 @@
+"""Operators of a body spinning about a fixed axis (body-fixed floating frame).
+
+With M = M_s (x) I3 and e the unit spin axis, the terms of the rotating-body equations
+(``../shared/design/theory-notes.md`` section 1) are built from
+
+- the gyroscopic operator  M_s (x) e~  (skew-symmetric; e~ is the cross-product matrix of e),
+- the spin-softening operator  M_s (x) (I - e e^T)  (symmetric),
+- the centrifugal load  Omega^2 (M_s (x) (I - e e^T)) (X - x0)  of a rigid spin, and
+- the geometric stiffness K_sigma of a given stress field, for centrifugal stiffening.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .assembly import NodePattern, accumulate, element_chunks, expand_to_dofs, node_pattern
+from .geometry import element_geometry
+from .mesh import Mesh
+from .stress import voigt_to_tensor
+
+
+def skew(e: np.ndarray) -> np.ndarray:
+    """Cross-product matrix e~ with e~ v = e x v."""
+    x, y, z = np.asarray(e, dtype=float)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def _unit(axis: np.ndarray) -> np.ndarray:
+    a = np.asarray(axis, dtype=float)
+    return a / np.linalg.norm(a)
+
+
+def gyroscopic_operator(scalar_mass: sp.spmatrix, axis: np.ndarray = (0, 1, 0)) -> sp.csr_matrix:
+    """M_s (x) e~, shape (3N, 3N), kg: skew-symmetric; 2 Omega Phi^T (.) Phi is the Coriolis matrix."""
+    return sp.kron(scalar_mass, skew(_unit(axis)), format="csr")
+
+
+def spin_softening_operator(scalar_mass: sp.spmatrix, axis: np.ndarray = (0, 1, 0)) -> sp.csr_matrix:
+    """M_s (x) (I - e e^T), shape (3N, 3N), kg: symmetric; Omega^2 times it softens the stiffness."""
+    e = _unit(axis)
+    return sp.kron(scalar_mass, np.eye(3) - np.outer(e, e), format="csr")
+
+
+def centrifugal_load(
+    scalar_mass: sp.spmatrix,
+    nodes: np.ndarray,
+    omega: float,
+    axis: np.ndarray = (0, 1, 0),
+    origin: np.ndarray = (0.0, 0.0, 0.0),
+) -> np.ndarray:
+    """Consistent nodal centrifugal forces of a rigid spin at ``omega`` (rad/s), shape (3N,), N."""
+    e = _unit(axis)
+    r = nodes - np.asarray(origin, dtype=float)
+    r_perp = r - np.outer(r @ e, e)
+    return omega**2 * (scalar_mass @ r_perp).ravel()
+
+
+def geometric_stiffness(
+    mesh: Mesh, gauss_stress: np.ndarray, pattern: NodePattern | None = None, progress: bool = False
+) -> sp.csr_matrix:
+    """Geometric (initial-stress) stiffness K_sigma of a stress field, shape (3N, 3N), N/m.
+
+    K_sigma_ab = int grad(N_a)^T sigma grad(N_b) dV (x) I3, with sigma given at the stiffness-rule
+    points of every element.
+
+    Parameters
+    ----------
+    gauss_stress : ndarray, shape (E, q, 6)
+        Prestress in Pa, Voigt order (xx, yy, zz, yz, xz, xy), as from
+        :func:`fe.stress.gauss_point_stresses`.
+    """
+    pattern = pattern or node_pattern(mesh)
+    rule = mesh.element.stiffness_rule
+    data = np.zeros(pattern.nnz)
+    for el in element_chunks(mesh, "geometric stiffness", progress):
+        det, grad = element_geometry(mesh, el, rule.points)
+        S = voigt_to_tensor(gauss_stress[el])  # (e, q, 3, 3)
+        w = det * rule.weights
+        Ke = np.einsum("eq,eqai,eqij,eqbj->eab", w, grad, S, grad, optimize=True)
+        accumulate(data, pattern.positions(mesh.cells[el]).ravel(), Ke.ravel())
+    scalar = sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=(mesh.n_nodes,) * 2)
+    return expand_to_dofs(scalar)

@@ -1,0 +1,214 @@
+"""Free-free and constrained eigen solves, K phi = omega^2 M phi, by shift-invert Lanczos.
+
+The shift sits below zero (default -(2 pi * 1 Hz)^2), so K - sigma M is positive definite even for
+a free body and the Cholesky-type factorisation applies; rigid-body modes then come out as the
+lowest eigenvalues, near zero, and are reported separately. A free body must show exactly six of
+them: more means a mechanism or parts that are not connected, fewer a body that is held somewhere.
+Modes are mass-normalised (phi^T M phi = 1) with a fixed sign (the largest component positive).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from wheelflex.errors import SolverError
+
+from ..progress import counter
+from .constraints import Constraints
+from .linear import factorize
+from .static import reduce_system
+
+#: default shift: -(2 pi * 1 Hz)^2, rad^2/s^2
+DEFAULT_SHIFT = -((2.0 * np.pi * 1.0) ** 2)
+#: an eigenvalue below this fraction of mean(diag K / diag M) counts as a rigid-body mode
+RIGID_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Modes:
+    """Result of an eigen solve.
+
+    Attributes
+    ----------
+    frequencies_hz : ndarray, shape (m,)
+        Elastic natural frequencies, Hz, ascending (rigid-body modes excluded).
+    shapes : ndarray, shape (n, m)
+        Mass-normalised elastic mode shapes.
+    rigid_shapes : ndarray, shape (n, r)
+        Mass-normalised rigid-body (zero-frequency) modes found by the solve.
+    rigid_eigenvalues : ndarray, shape (r,)
+        Their eigenvalues (rad^2/s^2), for the record: ideally 0.
+    solver : str
+        Direct solver that factorised K - sigma M.
+    shift : float
+        The shift sigma, rad^2/s^2.
+    n_solves : int
+        Number of right-hand sides solved.
+    """
+
+    frequencies_hz: np.ndarray
+    shapes: np.ndarray
+    rigid_shapes: np.ndarray
+    rigid_eigenvalues: np.ndarray
+    solver: str
+    shift: float
+    n_solves: int
+
+    @property
+    def n_rigid(self) -> int:
+        return int(self.rigid_shapes.shape[1])
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        """omega^2 of the elastic modes, rad^2/s^2."""
+        return (2.0 * np.pi * self.frequencies_hz) ** 2
+
+
+def fix_signs(shapes: np.ndarray) -> np.ndarray:
+    """Flip each column so that its largest-magnitude entry is positive (a documented, stable rule)."""
+    idx = np.argmax(np.abs(shapes), axis=0)
+    signs = np.sign(shapes[idx, np.arange(shapes.shape[1])])
+    signs[signs == 0] = 1.0
+    return shapes * signs
+
+
+def _shift_invert(
+    K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, solver: str | None, progress: bool
+) -> tuple[np.ndarray, np.ndarray, str, int]:
+    n = K.shape[0]
+    if k >= n:
+        raise SolverError(f"{k} modes requested but the model has only {n} free DOFs")
+    factor = factorize((K - sigma * M).tocsr(), spd=True, solver=solver)
+    bar = counter("eigen solves", "solve", progress)
+    count = [0]
+
+    def apply(x: np.ndarray) -> np.ndarray:
+        count[0] += 1
+        bar.update(1)
+        return factor.solve(x)
+
+    op = spla.LinearOperator((n, n), matvec=apply, dtype=float)
+    v0 = np.sin(np.arange(1, n + 1, dtype=float))  # deterministic start: same modes on every run
+    try:
+        vals, vecs = spla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op, v0=v0, tol=0)
+    except spla.ArpackNoConvergence as err:
+        raise SolverError(f"eigen solve did not converge: {len(err.eigenvalues)} of {k} modes found") from None
+    finally:
+        bar.close()
+        if hasattr(factor, "free"):
+            factor.free()
+    order = np.argsort(vals)
+    return vals[order], vecs[:, order], factor.name, count[0]
+
+
+def _split_rigid(K: sp.spmatrix, M: sp.spmatrix, vals: np.ndarray, rigid_tolerance: float) -> np.ndarray:
+    """Mask of the near-zero eigenvalues, relative to the model's own eigenvalue scale."""
+    scale = float(np.mean(K.diagonal() / M.diagonal()))
+    return np.abs(vals) < rigid_tolerance * scale
+
+
+def _mass_normalise(vecs: np.ndarray, M: sp.spmatrix) -> np.ndarray:
+    norms = np.sqrt(np.einsum("ij,ij->j", vecs, M @ vecs))
+    return vecs / norms
+
+
+def free_modes(
+    K: sp.spmatrix,
+    M: sp.spmatrix,
+    n_modes: int,
+    shift: float = DEFAULT_SHIFT,
+    solver: str | None = None,
+    rigid_tolerance: float = RIGID_TOLERANCE,
+    expected_rigid: int = 6,
+    progress: bool = False,
+) -> Modes:
+    """The lowest ``n_modes`` elastic modes of an unsupported body, and its rigid-body modes.
+
+    Parameters
+    ----------
+    K, M : sparse matrices, shape (n, n)
+        Stiffness (N/m) and mass (kg).
+    n_modes
+        Number of elastic modes wanted.
+    shift
+        sigma < 0, rad^2/s^2.
+    expected_rigid
+        Rigid-body modes a free body must show (6); a different count is a :class:`SolverError`.
+
+    Raises
+    ------
+    SolverError
+        Not exactly ``expected_rigid`` near-zero modes (mechanism or disconnected parts), or no
+        convergence.
+    """
+    if shift >= 0:
+        raise ValueError("the shift of a free-free solve must be negative")
+    k = n_modes + expected_rigid
+    vals, vecs, name, count = _shift_invert(K, M, k, shift, solver, progress)
+    rigid = _split_rigid(K, M, vals, rigid_tolerance)
+    n_rigid = int(rigid.sum())
+    if n_rigid != expected_rigid:
+        hint = (
+            "a mechanism or parts that are not connected"
+            if n_rigid > expected_rigid
+            else "the body is held somewhere or the tolerance is too tight"
+        )
+        found = ", ".join(f"{_hz(v):.3g}" for v in vals[: expected_rigid + 3])
+        raise SolverError(
+            f"free-free solve found {n_rigid} rigid-body modes instead of {expected_rigid} "
+            f"({hint}); lowest frequencies {found} Hz"
+        )
+    elastic = _mass_normalise(vecs[:, ~rigid], M)
+    return Modes(
+        frequencies_hz=_hz(vals[~rigid]),
+        shapes=fix_signs(elastic),
+        rigid_shapes=_mass_normalise(vecs[:, rigid], M),
+        rigid_eigenvalues=vals[rigid],
+        solver=name,
+        shift=shift,
+        n_solves=count,
+    )
+
+
+def constrained_modes(
+    K: sp.spmatrix,
+    M: sp.spmatrix,
+    n_modes: int,
+    constraints: Constraints,
+    shift: float = DEFAULT_SHIFT,
+    solver: str | None = None,
+    rigid_tolerance: float = RIGID_TOLERANCE,
+    progress: bool = False,
+) -> Modes:
+    """The lowest ``n_modes`` elastic modes of a constrained body (u = T v; offsets are ignored).
+
+    Rigid-body modes the constraints leave free (a bar held only sideways keeps its axial
+    translation) are found, reported in ``rigid_shapes`` and not counted in ``n_modes``.
+    """
+    Kr, T, _ = reduce_system(K, constraints)
+    Mr = reduce_system(M, constraints)[0]
+    # enough vectors to step past any remaining rigid modes (at most six)
+    k = min(n_modes + 6, Kr.shape[0] - 1)
+    vals, vecs, name, count = _shift_invert(Kr, Mr, k, shift, solver, progress)
+    rigid = _split_rigid(Kr, Mr, vals, rigid_tolerance)
+    elastic = np.flatnonzero(~rigid)[:n_modes]
+    if elastic.size < n_modes:
+        raise SolverError(f"only {elastic.size} elastic modes could be found, {n_modes} requested")
+    shapes = _mass_normalise(T @ vecs[:, elastic], M)
+    return Modes(
+        frequencies_hz=_hz(vals[elastic]),
+        shapes=fix_signs(shapes),
+        rigid_shapes=_mass_normalise(T @ vecs[:, rigid], M),
+        rigid_eigenvalues=vals[rigid],
+        solver=name,
+        shift=shift,
+        n_solves=count,
+    )
+
+
+def _hz(omega2: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.abs(omega2)) / (2.0 * np.pi)

@@ -1,0 +1,186 @@
+"""Sparse direct factorisations of symmetric matrices.
+
+The default is MKL PARDISO (from the ``pypardiso`` wheel, which brings MKL): measured on this
+machine it factors a 0.33 M-DOF Tet10 K - sigma M in 9 s against 95 s for the best SuperLU setting,
+and solves a block of right-hand sides 4-5x cheaper per vector than one at a time. It is called
+directly with the SPD matrix type (mtype 2, upper triangle, zero-based) and the factor is reused
+for every solve; pypardiso's own ``spsolve`` would do an unsymmetric LU and re-analyse each call.
+Without MKL (not x86_64), scipy's SuperLU with a symmetric ordering is used.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from wheelflex.errors import SolverError
+
+
+class Factorization(Protocol):
+    """A factorised square matrix A; ``solve(B)`` returns A^-1 B for B of shape (n,) or (n, k)."""
+
+    name: str
+    n: int
+
+    def solve(self, b: np.ndarray) -> np.ndarray: ...
+
+
+@functools.cache
+def _mkl_pardiso():
+    try:
+        from pypardiso.pardiso_wrapper import PyPardisoSolver
+    except ImportError:
+        return None
+    try:
+        lib = PyPardisoSolver()._mkl_pardiso  # pypardiso finds mkl_rt and sets the ctypes signature
+    except (ImportError, OSError):
+        return None
+    return lib
+
+
+def available_solvers() -> list[str]:
+    """Names of the direct solvers that work here, fastest first."""
+    return (["pardiso"] if _mkl_pardiso() is not None else []) + ["superlu"]
+
+
+def default_solver() -> str:
+    """The solver :func:`factorize` uses by default: 'pardiso' where MKL loads, else 'superlu'."""
+    return available_solvers()[0]
+
+
+def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
+    """The upper triangle (diagonal included) of a CSR matrix, without a COO detour."""
+    A = A.tocsr()
+    A.sort_indices()
+    rows = np.repeat(np.arange(A.shape[0], dtype=A.indices.dtype), np.diff(A.indptr))
+    keep = A.indices >= rows
+    counts = np.bincount(rows[keep], minlength=A.shape[0])
+    del rows
+    indptr = np.zeros(A.shape[0] + 1, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    out = sp.csr_matrix((A.data[keep], A.indices[keep], indptr), shape=A.shape)
+    out.has_sorted_indices = True
+    return out
+
+
+class PardisoFactorization:
+    """MKL PARDISO factor of a symmetric matrix, kept in MKL's memory until :meth:`free`."""
+
+    name = "pardiso"
+
+    def __init__(self, A: sp.spmatrix, spd: bool = True) -> None:
+        self._lib = _mkl_pardiso()
+        if self._lib is None:
+            raise SolverError("MKL PARDISO is not available (install pypardiso)")
+        U = upper_triangle(sp.csr_matrix(A, dtype=np.float64))
+        self.n = U.shape[0]
+        if np.any(np.diff(U.indptr) == 0):
+            raise SolverError("matrix has an empty row: a DOF with no stiffness (unconnected node?)")
+        self._data = np.ascontiguousarray(U.data)
+        self._indptr = U.indptr.astype(np.int32)
+        self._indices = U.indices.astype(np.int32)
+        self.mtype = 2 if spd else -2
+        self._pt = np.zeros(64, dtype=np.int64)
+        self._iparm = np.zeros(64, dtype=np.int32)
+        self._iparm[0] = 1  # use the values below, defaults elsewhere
+        self._iparm[1] = 2  # nested-dissection ordering (METIS)
+        self._iparm[9] = 8  # pivot perturbation 1e-8 (only used for indefinite matrices)
+        self._iparm[17] = -1  # report the number of non-zeros in the factor
+        self._iparm[34] = 1  # zero-based indices
+        self._factored = False
+        self._call(12, np.zeros((self.n, 1)))
+        self._factored = True
+
+    @property
+    def factor_nonzeros(self) -> int:
+        """Non-zeros in the Cholesky/LDL' factor."""
+        return int(self._iparm[17])
+
+    def _call(self, phase: int, b: np.ndarray) -> np.ndarray:
+        b = np.asfortranarray(b, dtype=np.float64)
+        x = np.zeros_like(b)
+        nrhs = 1 if b.ndim == 1 else b.shape[1]
+        err = ctypes.c_int32(0)
+        i32 = ctypes.POINTER(ctypes.c_int32)
+        f64 = ctypes.POINTER(ctypes.c_double)
+        self._lib(
+            self._pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+            ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(1)),
+            ctypes.byref(ctypes.c_int32(self.mtype)), ctypes.byref(ctypes.c_int32(phase)),
+            ctypes.byref(ctypes.c_int32(self.n)),
+            self._data.ctypes.data_as(f64), self._indptr.ctypes.data_as(i32),
+            self._indices.ctypes.data_as(i32), None, ctypes.byref(ctypes.c_int32(nrhs)),
+            self._iparm.ctypes.data_as(i32), ctypes.byref(ctypes.c_int32(0)),
+            b.ctypes.data_as(f64), x.ctypes.data_as(f64), ctypes.byref(err),
+        )
+        if err.value == -4 or err.value == -3:
+            raise SolverError("matrix is singular or not positive definite (a mechanism or an unconstrained part?)")
+        if err.value != 0:
+            raise SolverError(f"PARDISO failed with error code {err.value} in phase {phase}")
+        return x
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        if not self._factored:
+            raise SolverError("factorisation was freed")
+        return np.ascontiguousarray(self._call(33, b))
+
+    def free(self) -> None:
+        """Release MKL's memory for this factor."""
+        if getattr(self, "_factored", False):
+            self._factored = False
+            self._call(-1, np.zeros((self.n, 1)))
+
+    def __del__(self) -> None:
+        try:
+            self.free()
+        except Exception:
+            pass
+
+
+class SuperLUFactorization:
+    """scipy SuperLU with the symmetric-mode ordering (the fastest SuperLU setting for K - sigma M)."""
+
+    name = "superlu"
+
+    def __init__(self, A: sp.spmatrix, spd: bool = True) -> None:
+        self.n = A.shape[0]
+        try:
+            self._lu = spla.splu(
+                sp.csc_matrix(A, dtype=np.float64),
+                permc_spec="MMD_AT_PLUS_A",
+                diag_pivot_thresh=0.0 if spd else 1.0,
+                options={"SymmetricMode": bool(spd)},
+            )
+        except RuntimeError as err:
+            raise SolverError(f"matrix is singular ({err}): a mechanism or an unconstrained part?") from None
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        return self._lu.solve(np.asarray(b, dtype=np.float64))
+
+    def free(self) -> None:
+        self._lu = None
+
+
+def factorize(A: sp.spmatrix, spd: bool = True, solver: str | None = None) -> Factorization:
+    """Factorise a symmetric sparse matrix.
+
+    Parameters
+    ----------
+    A : sparse matrix, shape (n, n)
+        Symmetric; positive definite if ``spd``.
+    spd
+        Use the Cholesky-type path (PARDISO mtype 2); else symmetric indefinite LDL' (mtype -2).
+    solver
+        'pardiso', 'superlu', or None for :func:`default_solver`.
+    """
+    name = solver or default_solver()
+    if name == "pardiso":
+        return PardisoFactorization(A, spd)
+    if name == "superlu":
+        return SuperLUFactorization(A, spd)
+    raise ValueError(f"unknown solver {name!r} (available: {', '.join(available_solvers())})")

@@ -1,0 +1,1 @@
+"""Flexible-body file and exporters (see the formats issue); empty for now."""

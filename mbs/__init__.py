@@ -1,0 +1,1 @@
+"""Rotating flexible-body multibody solver (see the mbs issue); empty for now."""

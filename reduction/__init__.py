@@ -1,0 +1,1 @@
+"""Modal reduction (see the reduction issue); empty for now."""

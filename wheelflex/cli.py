@@ -1,0 +1,158 @@
+"""The ``wheelflex`` command.
+
+Every subcommand turns an :class:`~wheelflex.errors.InputError` or
+:class:`~wheelflex.errors.SolverError` into one line on stderr and exit status 2, and writes its
+outputs atomically, so a failed run leaves no partial or overwritten file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Sequence
+
+from . import __version__
+from .errors import InputError, SolverError
+
+
+def _add_modes(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "modes",
+        help="natural frequencies of a volume mesh (free-free unless --fix is given)",
+        description="Natural frequencies of a solid. Without MESH, the built-in reference "
+        "cylinder (L = 2 m, D = 0.2 m, steel) is meshed and solved.",
+    )
+    p.add_argument("mesh", nargs="?", help="volume mesh (.msh, .vtu, .vtk, .inp, ...); default: built-in cylinder")
+    p.add_argument("-n", "--n-modes", type=int, default=12, help="elastic modes to compute (default 12)")
+    p.add_argument("--order", type=int, choices=(1, 2), help="element order; 2 elevates a linear mesh")
+    p.add_argument(
+        "--material", action="append", default=[], metavar="[BLOCK=]E,NU,RHO",
+        help="material in SI units for all blocks or one named block (repeatable); default steel 210e9,0.3,7850",
+    )
+    p.add_argument(
+        "--fix", action="append", default=[], metavar="GROUP[:xyz]",
+        help="hold the nodes of a group (all components, or the ones listed); repeatable",
+    )
+    p.add_argument("--size", type=float, default=0.04, help="element size of the built-in cylinder, m")
+    p.add_argument("--solver", choices=("pardiso", "superlu"), help="sparse direct solver (default: fastest available)")
+    p.add_argument("--json", metavar="OUT", help="write frequencies and mass as JSON")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    p.set_defaults(run=_run_modes)
+
+
+def _materials(specs: list[str], block_names: tuple[str, ...]):
+    from fe.materials import STEEL, parse_material
+
+    default = STEEL
+    named = {}
+    for spec in specs:
+        if "=" in spec:
+            block, text = spec.split("=", 1)
+            if block not in block_names:
+                raise InputError(f"no volume block {block!r} (blocks: {', '.join(block_names)})", "--material", block)
+            named[block] = parse_material(text, f"--material {block}")
+        else:
+            default = parse_material(spec)
+    return {b: named.get(b, default) for b in block_names}
+
+
+def _constraints(mesh, specs: list[str]):
+    from fe.solvers.constraints import Constraints, dofs_of
+    import numpy as np
+
+    if not specs:
+        return None
+    dofs = []
+    for spec in specs:
+        group, _, comps = spec.partition(":")
+        comps = comps or "xyz"
+        if not comps or set(comps) - set("xyz") or len(set(comps)) != len(comps):
+            raise InputError(f"components must be letters from xyz, got {comps!r}", "--fix", spec)
+        nodes = mesh.group_nodes(group)
+        dofs.append(dofs_of(nodes, comps))
+    return Constraints(mesh.n_dofs).fix(np.unique(np.concatenate(dofs)))
+
+
+def _run_modes(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from fe.assembly import assemble
+    from fe.mass_properties import mass_properties
+    from fe.mesh import Tet10, elevate_order, read_mesh
+    from fe.progress import step
+    from fe.solvers import constrained_modes, free_modes
+    from fe.solvers.linear import default_solver
+
+    show = not args.quiet
+    if args.n_modes < 1:
+        raise InputError(f"must be at least 1, got {args.n_modes}", "-n")
+    if args.mesh is None:
+        from meshes.primitives import cylinder
+
+        if not args.size > 0:
+            raise InputError(f"must be positive, got {args.size}", "--size")
+        with step("meshing the built-in cylinder", show):
+            mesh = cylinder(size=args.size, order=args.order or 2)
+    else:
+        with step(f"reading {args.mesh}", show):
+            mesh = read_mesh(args.mesh)
+        if args.order == 2:
+            mesh = elevate_order(mesh)
+        elif args.order == 1 and mesh.element is Tet10:
+            raise InputError("--order 1 asked for, but the mesh is quadratic (tetra10)", args.mesh, "cells")
+    materials = _materials(args.material, mesh.block_names)
+    constraints = _constraints(mesh, args.fix)
+    with step(f"assembling {mesh.n_dofs} DOFs ({mesh.n_elements} {mesh.element.__name__})", show):
+        fem = assemble(mesh, materials, progress=show)
+        props = mass_properties(mesh, materials)
+    solver = args.solver or default_solver()
+    with step(f"eigen solve, {args.n_modes} modes ({solver})", show):
+        if constraints is None:
+            modes = free_modes(fem.K, fem.M, args.n_modes, solver=solver, progress=show)
+        else:
+            modes = constrained_modes(fem.K, fem.M, args.n_modes, constraints, solver=solver, progress=show)
+
+    print(f"mesh      {mesh.source}")
+    print(f"model     {mesh.n_nodes} nodes, {mesh.n_elements} {mesh.element.__name__} elements, {mesh.n_dofs} DOFs")
+    print(f"mass      {props.mass:.6g} kg, centre of mass {np.array2string(props.centre_of_mass, precision=4)} m")
+    print(f"support   {'free-free' if constraints is None else ', '.join(args.fix)}; {modes.n_rigid} rigid-body modes")
+    print(f"solver    {modes.solver}, shift {modes.shift:.4g} rad^2/s^2, {modes.n_solves} solves")
+    print()
+    print(f"{'mode':>4}  {'frequency Hz':>14}")
+    for i, f in enumerate(modes.frequencies_hz, start=1):
+        print(f"{i:>4}  {f:>14.4f}")
+    if args.json:
+        from .io import write_json
+
+        write_json(args.json, {
+            "frequencies_hz": [float(f) for f in modes.frequencies_hz],
+            "n_rigid": modes.n_rigid,
+            "mass_kg": props.mass,
+            "n_dofs": mesh.n_dofs,
+        })
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="wheelflex", description="Railway wheelset to validated flexible body.")
+    parser.add_argument("--version", action="version", version=f"wheelflex {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_modes(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except (InputError, SolverError) as err:
+        print(f"wheelflex: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("wheelflex: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

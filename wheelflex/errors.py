@@ -1,0 +1,33 @@
+"""The one exception type a user sees.
+
+Every check on user input (a mesh file, a material, a spec field) raises :class:`InputError`,
+whose message is a single line naming the file and the field at fault. The CLI prints that line
+and exits with status 2; anything else escaping is a bug.
+"""
+
+from __future__ import annotations
+
+
+class InputError(ValueError):
+    """Bad user input, reported as one line: ``SOURCE: FIELD: problem``.
+
+    Parameters
+    ----------
+    problem
+        What is wrong, in words a user understands.
+    source
+        The file (or other origin, such as ``--material``) the bad value came from.
+    field
+        The field, group, element or option inside ``source`` that is at fault.
+    """
+
+    def __init__(self, problem: str, source: str | None = None, field: str | None = None) -> None:
+        self.problem = problem
+        self.source = source
+        self.field = field
+        parts = [p for p in (source, field) if p]
+        super().__init__(": ".join(parts + [problem]))
+
+
+class SolverError(RuntimeError):
+    """A numerical step failed (no convergence, singular system, wrong number of rigid modes)."""
