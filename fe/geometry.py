@@ -91,7 +91,7 @@ def _check_orientation(mesh: Mesh, elements: np.ndarray, X: np.ndarray, det: np.
     element = int(elements[k])
     ids = mesh.node_ids if mesh.node_ids is not None else np.arange(mesh.n_nodes)
     nodes = ", ".join(str(int(ids[n]) + 1) for n in mesh.cells[element])
-    kind = "inverted" if det[k].min() < 0 else "degenerate (zero volume)"
+    kind = "degenerate (zero volume)" if abs(ratio[k]) <= DEGENERATE_RATIO else "inverted"
     raise InputError(
         f"{kind} element {element + 1} (nodes {nodes}); {bad.size} bad element(s) in all",
         mesh.source,

@@ -156,17 +156,35 @@ def read_mesh(path: str | os.PathLike[str]) -> Mesh:
         A missing or unreadable file, no volume elements, mixed or unsupported cell types,
         non-finite coordinates. The message names the file.
     """
-    import meshio
-
     source = os.fspath(path)
     if not os.path.isfile(source):
         raise InputError("file not found", source)
     try:
-        raw = meshio.read(source)
-    except Exception as err:  # meshio raises many types; the user needs the reason, not a traceback
+        raw = _meshio_read(source)
+    except InputError:
+        raise
+    except Exception as err:  # meshio's readers raise many types; the user needs the reason
         reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise InputError(f"cannot read mesh: {reason}", source) from None
     return _from_meshio(raw, source)
+
+
+def _meshio_read(source: str):
+    """meshio's reader for the file's extension, called directly: ``meshio.read`` prints and
+    exits the process when its readers fail, where we want an exception."""
+    import meshio
+
+    ext = os.path.splitext(source)[1].lower()
+    formats = ["gmsh"] if ext == ".msh" else meshio.extension_to_filetypes.get(ext, [])
+    readers = [getattr(meshio, f).read for f in formats if hasattr(getattr(meshio, f, None), "read")]
+    if not readers:
+        raise InputError(f"unknown mesh file type {ext or '(no extension)'!r}", source)
+    for reader in readers[:-1]:
+        try:
+            return reader(source)
+        except Exception:
+            continue
+    return readers[-1](source)
 
 
 def _from_meshio(raw, source: str) -> Mesh:  # raw: meshio.Mesh

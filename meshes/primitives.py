@@ -32,8 +32,9 @@ def gmsh_session(name: str, verbose: bool = False) -> Iterator[object]:
 
 def _mesh_and_read(gmsh, size: float, order: int, source: str) -> Mesh:
     gmsh.option.setNumber("Mesh.MeshSizeMax", size)
-    gmsh.option.setNumber("Mesh.MeshSizeMin", size / 4.0)
-    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 12)
+    gmsh.option.setNumber("Mesh.MeshSizeMin", 0.0)
+    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)  # ``size`` alone sets the mesh density
+    gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 1)
     gmsh.option.setNumber("Mesh.ElementOrder", order)
     gmsh.option.setNumber("Mesh.SecondOrderLinear", 0)  # mid-edge nodes on the curved geometry
     gmsh.option.setNumber("Mesh.Algorithm3D", 1)

@@ -36,7 +36,8 @@ def _add_modes(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--size", type=float, default=0.04, help="element size of the built-in cylinder, m")
     p.add_argument("--solver", choices=("pardiso", "superlu"), help="sparse direct solver (default: fastest available)")
     p.add_argument("--json", metavar="OUT", help="write frequencies and mass as JSON")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display (default when stderr is not a terminal)")
+    p.add_argument("--progress", action="store_true", help="show progress even when stderr is not a terminal")
     p.set_defaults(run=_run_modes)
 
 
@@ -83,7 +84,7 @@ def _run_modes(args: argparse.Namespace) -> int:
     from fe.solvers import constrained_modes, free_modes
     from fe.solvers.linear import default_solver
 
-    show = not args.quiet
+    show = (args.progress or sys.stderr.isatty()) and not args.quiet
     if args.n_modes < 1:
         raise InputError(f"must be at least 1, got {args.n_modes}", "-n")
     if args.mesh is None:

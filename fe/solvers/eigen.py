@@ -158,8 +158,9 @@ def free_modes(
             else "the body is held somewhere or the tolerance is too tight"
         )
         found = ", ".join(f"{_hz(v):.3g}" for v in vals[: expected_rigid + 3])
+        at_least = "at least " if n_rigid == k else ""
         raise SolverError(
-            f"free-free solve found {n_rigid} rigid-body modes instead of {expected_rigid} "
+            f"free-free solve found {at_least}{n_rigid} rigid-body modes instead of {expected_rigid} "
             f"({hint}); lowest frequencies {found} Hz"
         )
     elastic = _mass_normalise(vecs[:, ~rigid], M)

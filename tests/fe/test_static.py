@@ -1,0 +1,93 @@
+"""Static solves with fixed DOFs and multipoint constraints; the two direct solvers agree."""
+
+import numpy as np
+import pytest
+
+from conftest import relative
+from fe.mass_properties import mass_properties
+from fe.materials import STEEL
+from fe.solvers import Constraints, free_modes, solve_static
+from fe.solvers.constraints import dofs_of
+from fe.solvers.linear import available_solvers
+from wheelflex.errors import InputError, SolverError
+
+
+def bar_in_tension(model, solver=None):
+    """Bottom face slides on z = 0, the top face is tied in z to one master node that carries F."""
+    mesh = model.mesh
+    bottom, top = mesh.group_nodes("end_bottom"), mesh.group_nodes("end_top")
+    x = mesh.nodes
+    centre = bottom[np.argmin(np.linalg.norm(x[bottom, :2], axis=1))]
+    side = bottom[np.argmax(x[bottom, 0])]
+    master = top[np.argmin(np.linalg.norm(x[top, :2], axis=1))]
+    slaves = np.setdiff1d(top, [master])
+    c = (Constraints(mesh.n_dofs)
+         .fix(dofs_of(bottom, "z"))
+         .fix(dofs_of([centre], "xy"))
+         .fix(dofs_of([side], "y"))
+         .tie(dofs_of(slaves, "z"), dofs_of([master], "z")[np.zeros(len(slaves), int)], np.ones(len(slaves))))
+    F = 1.0e6
+    f = np.zeros(mesh.n_dofs)
+    f[3 * master + 2] = F
+    return solve_static(model.K, f, c, solver=solver), master, top, F
+
+
+def test_bar_in_tension_with_tied_end(cylinder_model):
+    sol, master, top, F = bar_in_tension(cylinder_model)
+    u = sol.u.reshape(-1, 3)
+    area = mass_properties(cylinder_model.mesh, STEEL).volume / 2.0
+    expected = F * 2.0 / (STEEL.E * area)
+    assert relative(u[master, 2], expected) < 1e-9  # uniform stress: exact for any mesh
+    assert np.allclose(u[top, 2], u[master, 2], rtol=0, atol=1e-15)
+    bottom = cylinder_model.mesh.group_nodes("end_bottom")
+    assert relative(-sol.reactions.reshape(-1, 3)[bottom, 2].sum(), F) < 1e-9  # the support carries F
+
+
+@pytest.mark.parametrize("solver", available_solvers())
+def test_solvers_agree(cylinder_model, solver):
+    reference, *_ = bar_in_tension(cylinder_model, "superlu")
+    other, *_ = bar_in_tension(cylinder_model, solver)
+    assert np.abs(other.u - reference.u).max() < 1e-10 * np.abs(reference.u).max()
+    a = free_modes(cylinder_model.K, cylinder_model.M, 6, solver=solver)
+    b = free_modes(cylinder_model.K, cylinder_model.M, 6, solver="superlu")
+    assert np.allclose(a.frequencies_hz, b.frequencies_hz, rtol=1e-10)
+
+
+def test_several_load_cases_at_once(cylinder_model):
+    sol, master, _, F = bar_in_tension(cylinder_model)
+    mesh = cylinder_model.mesh
+    bottom = mesh.group_nodes("end_bottom")
+    c = Constraints(mesh.n_dofs).fix(dofs_of(bottom))
+    f = np.zeros((mesh.n_dofs, 3))
+    f[3 * master + 2, 0] = F
+    f[3 * master + 0, 1] = F
+    f[3 * master + 2, 2] = 2 * F
+    block = solve_static(cylinder_model.K, f, c)
+    single = solve_static(cylinder_model.K, f[:, 0], c)
+    assert np.allclose(block.u[:, 0], single.u, rtol=1e-12, atol=1e-18)
+    assert np.allclose(block.u[:, 2], 2 * block.u[:, 0], rtol=1e-10, atol=1e-18)
+
+
+def test_unsupported_body_is_a_solver_error(cylinder_model):
+    with pytest.raises(SolverError, match="singular|positive definite"):
+        solve_static(cylinder_model.K, np.zeros(cylinder_model.K.shape[0]))
+
+
+def test_bad_constraints_are_input_errors(cylinder_model):
+    n = cylinder_model.K.shape[0]
+    with pytest.raises(InputError, match="fixed twice"):
+        solve_static(cylinder_model.K, np.zeros(n), Constraints(n).fix([0, 0]))
+    with pytest.raises(InputError, match="out of range"):
+        solve_static(cylinder_model.K, np.zeros(n), Constraints(n).fix([n]))
+    chained = Constraints(n).tie([0], [[1]], [[1.0]]).tie([1], [[2]], [[1.0]])
+    with pytest.raises(InputError, match="chained"):
+        solve_static(cylinder_model.K, np.zeros(n), chained)
+
+
+def test_two_disconnected_parts_are_reported(cylinder_model):
+    import scipy.sparse as sp
+
+    K2 = sp.block_diag([cylinder_model.K, cylinder_model.K], format="csr")
+    M2 = sp.block_diag([cylinder_model.M, cylinder_model.M], format="csr")
+    with pytest.raises(SolverError, match="at least 10 rigid-body modes instead of 6"):
+        free_modes(K2, M2, 4)
