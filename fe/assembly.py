@@ -18,6 +18,7 @@ import scipy.sparse as sp
 from wheelflex.errors import InputError
 
 from .geometry import element_geometry
+from .kernels import scatter_isotropic_stiffness, scatter_scalar
 from .materials import Material
 from .mesh import Mesh
 from .progress import progress_bar
@@ -36,23 +37,21 @@ class NodePattern:
     ----------
     indptr : ndarray, shape (N + 1,)
     indices : ndarray, shape (nnz,)
-    keys : ndarray, shape (nnz,)
-        a * N + b for each entry, sorted; used to find where an element pair lands.
     """
 
     n_nodes: int
     indptr: np.ndarray
     indices: np.ndarray
-    keys: np.ndarray
 
     @property
     def nnz(self) -> int:
         return int(self.indices.size)
 
-    def positions(self, cells: np.ndarray) -> np.ndarray:
-        """Entry index of each element node pair, shape (e, n, n)."""
-        keys = cells[:, :, None] * self.n_nodes + cells[:, None, :]
-        return np.searchsorted(self.keys, keys)
+
+def _sorted_unique(keys: np.ndarray) -> np.ndarray:
+    # sort-based: numpy 2's hash-based np.unique is ten times slower on these int64 keys
+    keys = np.sort(keys)
+    return keys[np.r_[True, keys[1:] != keys[:-1]]] if keys.size else keys
 
 
 def node_pattern(mesh: Mesh) -> NodePattern:
@@ -61,13 +60,13 @@ def node_pattern(mesh: Mesh) -> NodePattern:
     unique_parts = []
     for start in range(0, mesh.n_elements, 4 * CHUNK):
         c = mesh.cells[start : start + 4 * CHUNK]
-        unique_parts.append(np.unique((c[:, :, None] * n + c[:, None, :]).ravel()))
-    keys = np.unique(np.concatenate(unique_parts))
+        unique_parts.append(_sorted_unique((c[:, :, None] * n + c[:, None, :]).ravel()))
+    keys = _sorted_unique(np.concatenate(unique_parts))
     rows = keys // n
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
     index_dtype = np.int32 if 9 * keys.size < np.iinfo(np.int32).max else np.int64
-    return NodePattern(n, indptr, (keys % n).astype(index_dtype), keys)
+    return NodePattern(n, indptr, (keys % n).astype(index_dtype))
 
 
 def element_materials(mesh: Mesh, materials: Materials) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -83,14 +82,6 @@ def element_materials(mesh: Mesh, materials: Materials) -> tuple[np.ndarray, np.
     return props[:, 0], props[:, 1], props[:, 2]
 
 
-def accumulate(target: np.ndarray, positions: np.ndarray, values: np.ndarray) -> None:
-    """target[positions] += values, summing repeated positions (values: (m,) or (m, k))."""
-    order = np.argsort(positions, kind="stable")
-    sorted_pos = positions[order]
-    starts = np.flatnonzero(np.r_[True, sorted_pos[1:] != sorted_pos[:-1]])
-    target[sorted_pos[starts]] += np.add.reduceat(values[order], starts, axis=0)
-
-
 def element_chunks(mesh: Mesh, desc: str, progress: bool):
     starts = range(0, mesh.n_elements, CHUNK)
     for start in progress_bar(starts, desc=desc, unit="chunk", enabled=progress):
@@ -98,20 +89,23 @@ def element_chunks(mesh: Mesh, desc: str, progress: bool):
 
 
 def element_stiffness(mesh: Mesh, elements: np.ndarray, lam: np.ndarray, mu: np.ndarray) -> np.ndarray:
-    """Element stiffness blocks Ke[e, a, b, i, j] (N/m) of isotropic elasticity.
+    """Element stiffness blocks Ke[e, a, b, i, j] (N/m) of isotropic elasticity, in numpy.
+
+    Assembly uses the compiled :func:`fe.kernels.scatter_isotropic_stiffness`; this vectorised
+    form of the same integral is kept for single elements and as its independent check.
 
     K_ab,ij = int( lam dNa/dx_i dNb/dx_j + mu dNa/dx_j dNb/dx_i + mu delta_ij grad Na . grad Nb ) dV
     """
     rule = mesh.element.stiffness_rule
     det, grad = element_geometry(mesh, elements, rule.points)
-    e, q, n, _ = grad.shape
-    weighted = grad * (det * rule.weights)[:, :, None, None]
-    # P[(a,i), (b,j)] = sum_q w |J| dNa/dx_i dNb/dx_j
-    P = np.matmul(weighted.reshape(e, q, 3 * n).transpose(0, 2, 1), grad.reshape(e, q, 3 * n))
-    P = P.reshape(e, n, 3, n, 3).transpose(0, 1, 3, 2, 4)  # (e, a, b, i, j)
-    trace = np.einsum("eabkk->eab", P)
-    Ke = lam[:, None, None, None, None] * P + mu[:, None, None, None, None] * P.transpose(0, 1, 2, 4, 3)
-    Ke[..., [0, 1, 2], [0, 1, 2]] += (mu[:, None, None] * trace)[..., None]
+    w = det * rule.weights  # (e, q)
+    # each term straight into the (e, a, b, i, j) layout the scatter wants: no transposed copies
+    Ke = np.einsum("eqai,eqbj->eabij", grad * (w * lam[:, None])[:, :, None, None], grad)
+    grad_mu = grad * (w * mu[:, None])[:, :, None, None]
+    Ke += np.einsum("eqaj,eqbi->eabij", grad_mu, grad)
+    dot = np.einsum("eqak,eqbk->eab", grad_mu, grad)
+    for i in range(3):
+        Ke[..., i, i] += dot
     return Ke
 
 
@@ -134,10 +128,11 @@ def assemble_stiffness(
     lam = E * nu / ((1 + nu) * (1 - 2 * nu))
     mu = E / (2 * (1 + nu))
     blocks = np.zeros((pattern.nnz, 9))
+    rule = mesh.element.stiffness_rule
     for el in element_chunks(mesh, "stiffness", progress):
-        Ke = element_stiffness(mesh, el, lam[el], mu[el])
-        pos = pattern.positions(mesh.cells[el]).ravel()
-        accumulate(blocks, pos, Ke.reshape(-1, 9))
+        det, grad = element_geometry(mesh, el, rule.points)
+        scatter_isotropic_stiffness(mesh.cells[el], grad, det * rule.weights, lam[el], mu[el],
+                                    pattern.indptr, pattern.indices, blocks)
     bsr = sp.bsr_matrix(
         (blocks.reshape(-1, 3, 3), pattern.indices, pattern.indptr), shape=(mesh.n_dofs,) * 2
     )
@@ -155,8 +150,7 @@ def assemble_scalar_mass(
     _, _, rho = element_materials(mesh, materials)
     data = np.zeros(pattern.nnz)
     for el in element_chunks(mesh, "mass", progress):
-        Me = element_scalar_mass(mesh, el, rho[el])
-        accumulate(data, pattern.positions(mesh.cells[el]).ravel(), Me.ravel())
+        scatter_scalar(mesh.cells[el], element_scalar_mass(mesh, el, rho[el]), pattern.indptr, pattern.indices, data)
     return sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=(mesh.n_nodes,) * 2)
 
 

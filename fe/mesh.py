@@ -240,6 +240,8 @@ def _from_meshio(raw, source: str) -> Mesh:  # raw: meshio.Mesh
 
     # Abaqus element sets and node sets (meshio: cell_sets per block, point_sets)
     for name, per_block in (raw.cell_sets or {}).items():
+        if name.startswith("gmsh:"):  # meshio's own bookkeeping, not a user group
+            continue
         for block, idx in zip(raw.cells, per_block):
             if idx is None or len(idx) == 0:
                 continue

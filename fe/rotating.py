@@ -14,8 +14,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .assembly import NodePattern, accumulate, element_chunks, expand_to_dofs, node_pattern
+from .assembly import NodePattern, element_chunks, expand_to_dofs, node_pattern
 from .geometry import element_geometry
+from .kernels import scatter_scalar
 from .mesh import Mesh
 from .stress import voigt_to_tensor
 
@@ -78,6 +79,6 @@ def geometric_stiffness(
         S = voigt_to_tensor(gauss_stress[el])  # (e, q, 3, 3)
         w = det * rule.weights
         Ke = np.einsum("eq,eqai,eqij,eqbj->eab", w, grad, S, grad, optimize=True)
-        accumulate(data, pattern.positions(mesh.cells[el]).ravel(), Ke.ravel())
+        scatter_scalar(mesh.cells[el], Ke, pattern.indptr, pattern.indices, data)
     scalar = sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=(mesh.n_nodes,) * 2)
     return expand_to_dofs(scalar)

@@ -78,7 +78,7 @@ def _run_modes(args: argparse.Namespace) -> int:
     import numpy as np
 
     from fe.assembly import assemble
-    from fe.mass_properties import mass_properties
+    from fe.mass_properties import mass_properties, rigid_body_modes
     from fe.mesh import Tet10, elevate_order, read_mesh
     from fe.progress import step
     from fe.solvers import constrained_modes, free_modes
@@ -109,7 +109,8 @@ def _run_modes(args: argparse.Namespace) -> int:
     solver = args.solver or default_solver()
     with step(f"eigen solve, {args.n_modes} modes ({solver})", show):
         if constraints is None:
-            modes = free_modes(fem.K, fem.M, args.n_modes, solver=solver, progress=show)
+            rigid = rigid_body_modes(mesh.nodes, props.centre_of_mass)
+            modes = free_modes(fem.K, fem.M, args.n_modes, solver=solver, progress=show, rigid_modes=rigid)
         else:
             modes = constrained_modes(fem.K, fem.M, args.n_modes, constraints, solver=solver, progress=show)
 
@@ -117,7 +118,9 @@ def _run_modes(args: argparse.Namespace) -> int:
     print(f"model     {mesh.n_nodes} nodes, {mesh.n_elements} {mesh.element.__name__} elements, {mesh.n_dofs} DOFs")
     print(f"mass      {props.mass:.6g} kg, centre of mass {np.array2string(props.centre_of_mass, precision=4)} m")
     print(f"support   {'free-free' if constraints is None else ', '.join(args.fix)}; {modes.n_rigid} rigid-body modes")
-    print(f"solver    {modes.solver}, shift {modes.shift:.4g} rad^2/s^2, {modes.n_solves} solves")
+    t = modes.timings
+    print(f"solver    {modes.solver}, shift {modes.shift:.4g} rad^2/s^2, {modes.n_solves} solves, "
+          f"factorisation {t.get('factorisation', 0):.1f} s, iteration {t.get('iteration', 0):.1f} s")
     print()
     print(f"{'mode':>4}  {'frequency Hz':>14}")
     for i, f in enumerate(modes.frequencies_hz, start=1):

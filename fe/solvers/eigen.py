@@ -1,5 +1,7 @@
 """Free-free and constrained eigen solves, K phi = omega^2 M phi, by shift-invert Lanczos.
 
+The default method is block shift-invert Lanczos (:mod:`fe.solvers.block_lanczos`), which solves
+blocks of right-hand sides; ARPACK (one solve at a time) stays available as ``method='arpack'``.
 The shift sits below zero (default -(2 pi * 1 Hz)^2), so K - sigma M is positive definite even for
 a free body and the Cholesky-type factorisation applies; rigid-body modes then come out as the
 lowest eigenvalues, near zero, and are reported separately. A free body must show exactly six of
@@ -9,7 +11,8 @@ Modes are mass-normalised (phi^T M phi = 1) with a fixed sign (the largest compo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -19,6 +22,7 @@ from wheelflex.errors import SolverError
 
 from ..progress import counter
 from .constraints import Constraints
+from .block_lanczos import block_lanczos
 from .linear import factorize
 from .static import reduce_system
 
@@ -48,6 +52,9 @@ class Modes:
         The shift sigma, rad^2/s^2.
     n_solves : int
         Number of right-hand sides solved.
+    timings : dict
+        Wall seconds per phase: 'factorisation', 'iteration' (and, for the block method,
+        'solves' and 'orthogonalisation' within it).
     """
 
     frequencies_hz: np.ndarray
@@ -57,6 +64,7 @@ class Modes:
     solver: str
     shift: float
     n_solves: int
+    timings: dict = field(default_factory=dict)
 
     @property
     def n_rigid(self) -> int:
@@ -77,13 +85,39 @@ def fix_signs(shapes: np.ndarray) -> np.ndarray:
 
 
 def _shift_invert(
-    K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, solver: str | None, progress: bool
+    K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, solver: str | None, progress: bool,
+    method: str = "block", deflate: np.ndarray | None = None, timings: dict | None = None,
 ) -> tuple[np.ndarray, np.ndarray, str, int]:
+    """The k eigenpairs nearest above ``sigma`` by shift-invert: 'block' Lanczos or 'arpack'."""
     n = K.shape[0]
     if k >= n:
         raise SolverError(f"{k} modes requested but the model has only {n} free DOFs")
+    if method not in ("block", "arpack"):
+        raise ValueError(f"unknown eigen method {method!r} (block, arpack)")
+    timings = {} if timings is None else timings
+    t0 = time.perf_counter()
     factor = factorize((K - sigma * M).tocsr(), spd=True, solver=solver)
+    t1 = time.perf_counter()
+    timings["factorisation"] = t1 - t0
     bar = counter("eigen solves", "solve", progress)
+    try:
+        if method == "block":
+            vals, vecs, count = block_lanczos(
+                factor.solve, M, k, sigma, on_block=bar.update, deflate=deflate, timings=timings
+            )
+        else:
+            vals, vecs, count = _arpack(K, M, k, sigma, factor, bar)
+        timings["iteration"] = time.perf_counter() - t1
+    finally:
+        bar.close()
+        if hasattr(factor, "free"):
+            factor.free()
+    order = np.argsort(vals)
+    return vals[order], vecs[:, order], factor.name, count
+
+
+def _arpack(K, M, k, sigma, factor, bar) -> tuple[np.ndarray, np.ndarray, int]:
+    n = K.shape[0]
     count = [0]
 
     def apply(x: np.ndarray) -> np.ndarray:
@@ -97,18 +131,7 @@ def _shift_invert(
         vals, vecs = spla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op, v0=v0, tol=0)
     except spla.ArpackNoConvergence as err:
         raise SolverError(f"eigen solve did not converge: {len(err.eigenvalues)} of {k} modes found") from None
-    finally:
-        bar.close()
-        if hasattr(factor, "free"):
-            factor.free()
-    order = np.argsort(vals)
-    return vals[order], vecs[:, order], factor.name, count[0]
-
-
-def _split_rigid(K: sp.spmatrix, M: sp.spmatrix, vals: np.ndarray, rigid_tolerance: float) -> np.ndarray:
-    """Mask of the near-zero eigenvalues, relative to the model's own eigenvalue scale."""
-    scale = float(np.mean(K.diagonal() / M.diagonal()))
-    return np.abs(vals) < rigid_tolerance * scale
+    return vals, vecs, count[0]
 
 
 def _mass_normalise(vecs: np.ndarray, M: sp.spmatrix) -> np.ndarray:
@@ -125,6 +148,8 @@ def free_modes(
     rigid_tolerance: float = RIGID_TOLERANCE,
     expected_rigid: int = 6,
     progress: bool = False,
+    method: str = "block",
+    rigid_modes: np.ndarray | None = None,
 ) -> Modes:
     """The lowest ``n_modes`` elastic modes of an unsupported body, and its rigid-body modes.
 
@@ -138,6 +163,13 @@ def free_modes(
         sigma < 0, rad^2/s^2.
     expected_rigid
         Rigid-body modes a free body must show (6); a different count is a :class:`SolverError`.
+    method
+        'block' (block shift-invert Lanczos with block solves, the default) or 'arpack'.
+    rigid_modes : ndarray (n, 6), optional
+        The exact rigid-body modes (:func:`fe.mass_properties.rigid_body_modes`). With them the
+        block solver deflates these and searches only the elastic spectrum, which converges
+        faster and to full accuracy; they must have zero strain energy, and any further
+        zero-energy mode found is still reported as a mechanism.
 
     Raises
     ------
@@ -147,9 +179,26 @@ def free_modes(
     """
     if shift >= 0:
         raise ValueError("the shift of a free-free solve must be negative")
-    k = n_modes + expected_rigid
-    vals, vecs, name, count = _shift_invert(K, M, k, shift, solver, progress)
-    rigid = _split_rigid(K, M, vals, rigid_tolerance)
+    timings: dict = {}
+    scale = float(np.mean(K.diagonal() / M.diagonal()))
+    if rigid_modes is not None and method == "block":
+        X = _m_orthonormal(np.asarray(rigid_modes, dtype=float), M)
+        energy = np.einsum("ij,ij->j", X, K @ X)
+        if np.abs(energy).max() > rigid_tolerance * scale:
+            raise SolverError(
+                "the rigid-body modes have strain energy: the body is held somewhere "
+                f"(largest omega^2 {np.abs(energy).max():.3g} rad^2/s^2)"
+            )
+        vals, vecs, name, count = _shift_invert(
+            K, M, n_modes, shift, solver, progress, method, deflate=X, timings=timings
+        )
+        vals = np.concatenate([energy, vals])
+        vecs = np.hstack([X, vecs])
+        k = n_modes + X.shape[1]
+    else:
+        k = n_modes + expected_rigid
+        vals, vecs, name, count = _shift_invert(K, M, k, shift, solver, progress, method, timings=timings)
+    rigid = np.abs(vals) < rigid_tolerance * scale
     n_rigid = int(rigid.sum())
     if n_rigid != expected_rigid:
         hint = (
@@ -157,22 +206,30 @@ def free_modes(
             if n_rigid > expected_rigid
             else "the body is held somewhere or the tolerance is too tight"
         )
-        found = ", ".join(f"{_hz(v):.3g}" for v in vals[: expected_rigid + 3])
+        found = ", ".join(f"{_hz(v):.3g}" for v in np.sort(np.abs(vals))[: expected_rigid + 3])
         at_least = "at least " if n_rigid == k else ""
         raise SolverError(
             f"free-free solve found {at_least}{n_rigid} rigid-body modes instead of {expected_rigid} "
             f"({hint}); lowest frequencies {found} Hz"
         )
     elastic = _mass_normalise(vecs[:, ~rigid], M)
+    order = np.argsort(vals[~rigid])
     return Modes(
-        frequencies_hz=_hz(vals[~rigid]),
-        shapes=fix_signs(elastic),
+        frequencies_hz=_hz(vals[~rigid][order]),
+        shapes=fix_signs(elastic[:, order]),
         rigid_shapes=_mass_normalise(vecs[:, rigid], M),
         rigid_eigenvalues=vals[rigid],
         solver=name,
         shift=shift,
         n_solves=count,
+        timings=timings,
     )
+
+
+def _m_orthonormal(X: np.ndarray, M: sp.spmatrix) -> np.ndarray:
+    """Columns of X made M-orthonormal (Cholesky of the Gram matrix; X is well conditioned)."""
+    L = np.linalg.cholesky(X.T @ (M @ X))
+    return np.linalg.solve(L, X.T).T
 
 
 def constrained_modes(
@@ -184,6 +241,7 @@ def constrained_modes(
     solver: str | None = None,
     rigid_tolerance: float = RIGID_TOLERANCE,
     progress: bool = False,
+    method: str = "block",
 ) -> Modes:
     """The lowest ``n_modes`` elastic modes of a constrained body (u = T v; offsets are ignored).
 
@@ -194,8 +252,9 @@ def constrained_modes(
     Mr = reduce_system(M, constraints)[0]
     # enough vectors to step past any remaining rigid modes (at most six)
     k = min(n_modes + 6, Kr.shape[0] - 1)
-    vals, vecs, name, count = _shift_invert(Kr, Mr, k, shift, solver, progress)
-    rigid = _split_rigid(Kr, Mr, vals, rigid_tolerance)
+    timings: dict = {}
+    vals, vecs, name, count = _shift_invert(Kr, Mr, k, shift, solver, progress, method, timings=timings)
+    rigid = np.abs(vals) < rigid_tolerance * float(np.mean(Kr.diagonal() / Mr.diagonal()))
     elastic = np.flatnonzero(~rigid)[:n_modes]
     if elastic.size < n_modes:
         raise SolverError(f"only {elastic.size} elastic modes could be found, {n_modes} requested")
@@ -208,6 +267,7 @@ def constrained_modes(
         solver=name,
         shift=shift,
         n_solves=count,
+        timings=timings,
     )
 
 

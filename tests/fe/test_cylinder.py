@@ -83,3 +83,13 @@ def test_frequency_error_falls_at_the_expected_rate():
     assert e10[0] > e10[1] > e10[2] and e4[0] > e4[1] > e4[2]
     assert 3.0 < observed_rate(tet10, e10) < 5.5, e10
     assert 1.3 < observed_rate(tet4, e4) < 2.5, e4
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_hrz_lumped_mass_is_positive_and_complete(order):
+    from fe.assembly import lumped_mass
+
+    fem = reference_cylinder_model(0.06, order)
+    lumped = lumped_mass(fem.mesh, STEEL)
+    assert (lumped > 0).all()
+    assert relative(lumped.sum() / 3, fem.scalar_mass.sum()) < 1e-12

@@ -91,3 +91,21 @@ def test_tet4_cannot_reproduce_linear_strain(box_mesh):
     # the same check fails for the linear element: the patch test above is able to fail
     u, exact, interior = solve_with_boundary(box_mesh, quadratic_field)
     assert np.abs(u[interior] - exact[interior]).max() > 1e-3 * np.abs(exact).max()
+
+
+def test_compiled_stiffness_kernel_matches_numpy_element_matrices(box_mesh):
+    """The numba scatter and the einsum element matrices are two codings of one integral."""
+    import scipy.sparse as sp
+
+    from fe.assembly import element_stiffness
+
+    mesh = elevate_order(box_mesh)
+    K = assemble_stiffness(mesh, MATERIAL)
+    lam, mu = MATERIAL.lame
+    el = np.arange(mesh.n_elements)
+    Ke = element_stiffness(mesh, el, np.full(el.size, lam), np.full(el.size, mu))
+    dofs = 3 * mesh.cells[:, :, None] + np.arange(3)  # (e, a, i)
+    rows = np.broadcast_to(dofs[:, :, None, :, None], Ke.shape).ravel()
+    cols = np.broadcast_to(dofs[:, None, :, None, :], Ke.shape).ravel()
+    reference = sp.coo_matrix((Ke.ravel(), (rows, cols)), shape=K.shape).tocsr()
+    assert abs(K - reference).max() < 1e-12 * abs(K).max()

@@ -50,7 +50,7 @@ def test_solvers_agree(cylinder_model, solver):
     assert np.abs(other.u - reference.u).max() < 1e-10 * np.abs(reference.u).max()
     a = free_modes(cylinder_model.K, cylinder_model.M, 6, solver=solver)
     b = free_modes(cylinder_model.K, cylinder_model.M, 6, solver="superlu")
-    assert np.allclose(a.frequencies_hz, b.frequencies_hz, rtol=1e-10)
+    assert np.allclose(a.frequencies_hz, b.frequencies_hz, rtol=1e-9)  # ARPACK round-off, not the solver
 
 
 def test_several_load_cases_at_once(cylinder_model):

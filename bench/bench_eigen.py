@@ -1,0 +1,86 @@
+"""Benchmark: 60 free-free modes of a Tet10 wheelset-like body at about 0.33 M and 1.1 M DOF.
+
+Contenders, each in its own process on the same mesh (so each peak memory is its own):
+- wheelflex: block shift-invert Lanczos, PARDISO factor, block solves, rigid modes deflated;
+- arpack+pardiso: scipy ``eigsh`` on the same PARDISO factor, one solve per Lanczos vector;
+- scipy default: ``eigsh(K, M=M, sigma=...)`` with its own SuperLU factorisation, run only where
+  it fits in memory (it exceeded 15 GiB at 0.33 M DOF on this machine).
+Target (foundation issue): 60 modes at 1.1 M DOF in under 90 s, peak under 12 GiB.
+
+    python bench/bench_eigen.py [--sizes 0.0252,0.0161] [--scipy-default-size 0.04]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import CACHE, PEAK_SNIPPET, run_child, wheelset_like_mesh, write_results  # noqa: E402
+
+N_MODES = 60
+
+CHILD = PEAK_SNIPPET + """
+import json, time
+import numpy as np
+from fe.mesh import read_mesh
+from fe.assembly import assemble
+from fe.materials import STEEL
+from fe.mass_properties import rigid_body_modes
+from fe.solvers import free_modes
+mesh = read_mesh({path!r})
+fem = assemble(mesh, STEEL)
+method = {method!r}
+t0 = time.perf_counter()
+if method == "scipy-default":
+    import scipy.sparse.linalg as spla
+    sigma = -(2 * np.pi) ** 2
+    vals, _ = spla.eigsh(fem.K.tocsc(), k={n} + 6, M=fem.M.tocsc(), sigma=sigma)
+    freqs = np.sort(np.sqrt(np.abs(vals)) / (2 * np.pi))[6:]
+    n_solves = None
+    solver = "superlu (scipy default)"
+    timings = {{}}
+else:
+    kw = dict(rigid_modes=rigid_body_modes(mesh.nodes)) if method == "block" else {{}}
+    modes = free_modes(fem.K, fem.M, {n}, method=method, **kw)
+    freqs, n_solves, solver, timings = modes.frequencies_hz, modes.n_solves, modes.solver, modes.timings
+t = time.perf_counter() - t0
+print(json.dumps({{"seconds": t, "peak_gib": peak_gib(), "n_dofs": mesh.n_dofs, "n_solves": n_solves,
+                  "solver": solver, "timings_s": timings, "frequencies_hz": [float(f) for f in freqs]}}))
+"""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--sizes", default="0.0252,0.0161", help="element sizes, m (about 0.33 M and 1.1 M DOF)")
+    parser.add_argument("--scipy-default-size", type=float, default=0.04, help="size at which scipy's default runs")
+    args = parser.parse_args()
+    cases = []
+    plan = [(float(s), ["block", "arpack"]) for s in args.sizes.split(",")]
+    plan.append((args.scipy_default_size, ["block", "scipy-default"]))
+    for size, methods in plan:
+        path = wheelset_like_mesh(size, CACHE / f"wheelset_like_{size:g}.msh")
+        row = {"mesh": path.name, "size_m": size}
+        for method in methods:
+            result = run_child(CHILD.format(path=str(path), method=method, n=N_MODES))
+            print(size, method, {k: v for k, v in result.items() if k != "frequencies_hz"}, flush=True)
+            row[method] = result
+        ours = row["block"]
+        for method in methods[1:]:
+            other = row[method]
+            if "seconds" in ours and "seconds" in other:
+                row[f"speedup_vs_{method}"] = other["seconds"] / ours["seconds"]
+                a, b = ours["frequencies_hz"], other["frequencies_hz"]
+                row[f"max_rel_freq_diff_vs_{method}"] = max(abs(x / y - 1) for x, y in zip(a, b))
+        cases.append(row)
+    largest = max(cases[:-1], key=lambda c: c["block"].get("n_dofs", 0))["block"]
+    summary = {"n_modes": N_MODES, "cases": cases, "targets_at_largest": {
+        "n_dofs": largest.get("n_dofs"), "under_90_s": largest.get("seconds", 1e9) < 90,
+        "peak_under_12_gib": largest.get("peak_gib", 1e9) < 12}}
+    print("written", write_results("eigen", summary))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,99 @@
+"""Shared benchmark helpers: a wheelset-like test body, child-process runs with peak memory, results."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CACHE = ROOT / "bench" / "cache"
+RESULTS = ROOT / "bench" / "results"
+
+
+def wheelset_like_mesh(size: float, path: Path) -> Path:
+    """A solid of revolution about y: axle (D 0.19 m, 2.2 m) with two wheel discs (D 0.92 m, 0.135 m).
+
+    A stand-in for the parametric wheelset of the meshes issue, with the same kind of spectrum
+    (torsion and bending near 50-150 Hz) and the same element count per DOF.
+    """
+    if path.exists():
+        return path
+    sys.path.insert(0, str(ROOT))
+    from meshes.primitives import gmsh_session
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with gmsh_session("wheelset_like") as gmsh:
+        occ = gmsh.model.occ
+        axle = occ.addCylinder(0, -1.1, 0, 0, 2.2, 0, 0.095)
+        wheels = [occ.addCylinder(0, y, 0, 0, 0.135, 0, 0.46) for y in (-0.785, 0.65)]
+        fused, _ = occ.fuse([(3, axle)], [(3, w) for w in wheels])
+        occ.synchronize()
+        gmsh.model.addPhysicalGroup(3, [t for _, t in fused], name="wheelset")
+        gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+        gmsh.option.setNumber("Mesh.ElementOrder", 2)
+        gmsh.option.setNumber("Mesh.Algorithm3D", 10)  # HXT: parallel, fast for large meshes
+        gmsh.option.setNumber("General.NumThreads", 2)
+        gmsh.model.mesh.generate(3)
+        tmp = path.with_suffix(".part.msh")
+        gmsh.write(str(tmp))
+        os.replace(tmp, path)
+    return path
+
+
+def run_child(code: str, timeout: float = 3600) -> dict:
+    """Run Python ``code`` in a fresh process (so peak memory is its own); it prints one JSON line
+    as its last output, which is returned with the process wall time added."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, cwd=ROOT)
+    t0 = time.perf_counter()
+    out, err = proc.communicate(timeout=timeout)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        return {"error": err.strip().splitlines()[-1] if err.strip() else f"exit {proc.returncode}", "wall_s": wall}
+    result = json.loads(out.strip().splitlines()[-1])
+    result["process_wall_s"] = wall
+    return result
+
+
+PEAK_SNIPPET = """
+import resource as _r
+def peak_gib():
+    return _r.getrusage(_r.RUSAGE_SELF).ru_maxrss / 1024**2
+"""
+
+
+def environment() -> dict:
+    info = {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
+        "OPENBLAS_L2_SIZE": os.environ.get("OPENBLAS_L2_SIZE"),
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    try:
+        from threadpoolctl import threadpool_info
+
+        info["blas"] = [
+            {k: p.get(k) for k in ("internal_api", "version", "num_threads", "architecture")}
+            for p in threadpool_info()
+        ]
+    except ImportError:
+        info["blas"] = "threadpoolctl not installed"
+    return info
+
+
+def write_results(name: str, payload: dict) -> Path:
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    target = RESULTS / f"{name}.json"
+    tmp = target.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps({"environment": environment(), **payload}, indent=2) + "\n")
+    os.replace(tmp, target)
+    return target

@@ -1,0 +1,65 @@
+"""Eigen solvers: block Lanczos against ARPACK and dense LAPACK, deflation, failure messages."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from fe.mass_properties import rigid_body_modes
+from fe.solvers import free_modes
+from fe.solvers.block_lanczos import block_lanczos
+from wheelflex.errors import SolverError
+
+
+def test_block_lanczos_matches_dense_lapack():
+    rng = np.random.default_rng(3)
+    n = 300
+    A = rng.standard_normal((n, n))
+    K = sp.csr_matrix(A @ A.T + n * np.eye(n))
+    M = sp.diags(rng.uniform(1.0, 2.0, n)).tocsr()
+    sigma = -1.0
+    factor = sla.cho_factor((K - sigma * M).toarray())
+    vals, vecs, n_solves = block_lanczos(lambda B: sla.cho_solve(factor, B), M, 8, sigma, block_size=4, max_dim=300)
+    exact = sla.eigh(K.toarray(), M.toarray(), eigvals_only=True)[:8]
+    assert np.allclose(vals, exact, rtol=1e-12)
+    assert np.abs(vecs.T @ (M @ vecs) - np.eye(8)).max() < 1e-10
+    residual = K @ vecs - (M @ vecs) * vals
+    assert np.abs(residual).max() < 1e-8 * np.abs(K @ vecs).max()
+
+
+@pytest.mark.parametrize("deflate", [False, True])
+def test_block_lanczos_agrees_with_arpack(cylinder_model, deflate):
+    rigid = rigid_body_modes(cylinder_model.mesh.nodes) if deflate else None
+    block = free_modes(cylinder_model.K, cylinder_model.M, 20, rigid_modes=rigid)
+    arpack = free_modes(cylinder_model.K, cylinder_model.M, 20, method="arpack")
+    assert block.n_rigid == arpack.n_rigid == 6
+    assert np.allclose(block.frequencies_hz, arpack.frequencies_hz, rtol=1e-9)
+    # shapes agree up to rotation within the degenerate bending pairs: compare projectors per mode
+    M = cylinder_model.M
+    overlap = block.shapes.T @ (M @ arpack.shapes)
+    assert np.allclose(np.sort(np.abs(np.linalg.svd(overlap, compute_uv=False))), 1.0, atol=1e-6)
+
+
+def test_deflated_rigid_modes_must_be_free(cylinder_model):
+    # a held body: its rigid-body fields carry strain energy, which is reported, not ignored
+    K = cylinder_model.K + sp.diags(np.full(cylinder_model.K.shape[0], 1e9))
+    with pytest.raises(SolverError, match="held somewhere"):
+        free_modes(K, cylinder_model.M, 4, rigid_modes=rigid_body_modes(cylinder_model.mesh.nodes))
+
+
+def test_mechanism_is_found_even_with_deflation(cylinder_model):
+    K2 = sp.block_diag([cylinder_model.K, cylinder_model.K], format="csr")
+    M2 = sp.block_diag([cylinder_model.M, cylinder_model.M], format="csr")
+    nodes = cylinder_model.mesh.nodes
+    rigid = rigid_body_modes(np.vstack([nodes, nodes + 5.0]))
+    with pytest.raises(SolverError, match="12 rigid-body modes instead of 6"):
+        free_modes(K2, M2, 8, rigid_modes=rigid)
+
+
+def test_non_convergence_is_a_clear_error():
+    n = 200
+    K = sp.diags(np.linspace(1.0, 2.0, n)).tocsr()  # a dense cluster: slow to resolve
+    M = sp.identity(n, format="csr")
+    solve = lambda B: B / (np.linspace(1.0, 2.0, n) + 1.0)[:, None]
+    with pytest.raises(SolverError, match="did not converge"):
+        block_lanczos(solve, M, 30, -1.0, block_size=2, max_dim=20)
