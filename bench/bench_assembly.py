@@ -3,7 +3,7 @@
 Each contender runs in its own process on the same mesh file, so the peak memory reported is its
 own. Target (foundation issue): at least 8x faster than scikit-fem, peak under 6 GiB.
 
-    python bench/bench_assembly.py [--size 0.0177]
+    python bench/bench_assembly.py [--size 0.0142]
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import CACHE, PEAK_SNIPPET, run_child, wheelset_like_mesh, write_results  # noqa: E402
+from common import PEAK_SNIPPET, mesh_path, run_child, wheelset_like_mesh, write_results  # noqa: E402
 
 OURS = PEAK_SNIPPET + """
 import json, time
@@ -56,10 +56,10 @@ print(json.dumps({{"seconds": t, "peak_gib": peak_gib(), "n_dofs": int(K.shape[0
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--size", type=float, default=0.0161, help="element size of the test body, m (0.0161: about 1.1 M DOF)")
+    parser.add_argument("--size", type=float, default=0.0142, help="element size of the test body, m (0.0142: about 1.1 M DOF)")
     parser.add_argument("--skip-skfem", action="store_true")
     args = parser.parse_args()
-    path = wheelset_like_mesh(args.size, CACHE / f"wheelset_like_{args.size:g}.msh")
+    path = wheelset_like_mesh(args.size, mesh_path(args.size))
     ours = run_child(OURS.format(path=str(path)))
     print("wheelflex:", json.dumps(ours))
     theirs = {} if args.skip_skfem else run_child(SKFEM.format(path=str(path)))

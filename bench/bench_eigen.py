@@ -7,18 +7,17 @@ Contenders, each in its own process on the same mesh (so each peak memory is its
   it fits in memory (it exceeded 15 GiB at 0.33 M DOF on this machine).
 Target (foundation issue): 60 modes at 1.1 M DOF in under 90 s, peak under 12 GiB.
 
-    python bench/bench_eigen.py [--sizes 0.0252,0.0161] [--scipy-default-size 0.04]
+    python bench/bench_eigen.py [--sizes 0.0218,0.0142] [--scipy-default-size 0.035]
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import CACHE, PEAK_SNIPPET, run_child, wheelset_like_mesh, write_results  # noqa: E402
+from common import PEAK_SNIPPET, mesh_path, run_child, wheelset_like_mesh, write_results  # noqa: E402
 
 N_MODES = 60
 
@@ -54,14 +53,14 @@ print(json.dumps({{"seconds": t, "peak_gib": peak_gib(), "n_dofs": mesh.n_dofs, 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--sizes", default="0.0252,0.0161", help="element sizes, m (about 0.33 M and 1.1 M DOF)")
-    parser.add_argument("--scipy-default-size", type=float, default=0.04, help="size at which scipy's default runs")
+    parser.add_argument("--sizes", default="0.0218,0.0142", help="element sizes, m (about 0.33 M and 1.1 M DOF)")
+    parser.add_argument("--scipy-default-size", type=float, default=0.035, help="size at which scipy's default runs")
     args = parser.parse_args()
     cases = []
     plan = [(float(s), ["block", "arpack"]) for s in args.sizes.split(",")]
     plan.append((args.scipy_default_size, ["block", "scipy-default"]))
     for size, methods in plan:
-        path = wheelset_like_mesh(size, CACHE / f"wheelset_like_{size:g}.msh")
+        path = wheelset_like_mesh(size, mesh_path(size))
         row = {"mesh": path.name, "size_m": size}
         for method in methods:
             result = run_child(CHILD.format(path=str(path), method=method, n=N_MODES))

@@ -16,10 +16,12 @@ RESULTS = ROOT / "bench" / "results"
 
 
 def wheelset_like_mesh(size: float, path: Path) -> Path:
-    """A solid of revolution about y: axle (D 0.19 m, 2.2 m) with two wheel discs (D 0.92 m, 0.135 m).
+    """A wheelset-like solid of revolution about y, meshed with Tet10 of size ``size`` (m).
 
-    A stand-in for the parametric wheelset of the meshes issue, with the same kind of spectrum
-    (torsion and bending near 50-150 Hz) and the same element count per DOF.
+    Axle D 0.19 m x 2.2 m; each wheel a hub (D 0.26 m, 0.18 m wide), a 30 mm web up to
+    D 0.82 m and a rim (D 0.82-0.92 m, 0.135 m wide), roughly the proportions of a 920 mm wheel
+    (about 330 kg). A stand-in for the parametric wheelset of the meshes issue: the thin web, not
+    a solid disc, is what sets the size of the factor in a sparse direct solve.
     """
     if path.exists():
         return path
@@ -29,9 +31,15 @@ def wheelset_like_mesh(size: float, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     with gmsh_session("wheelset_like") as gmsh:
         occ = gmsh.model.occ
-        axle = occ.addCylinder(0, -1.1, 0, 0, 2.2, 0, 0.095)
-        wheels = [occ.addCylinder(0, y, 0, 0, 0.135, 0, 0.46) for y in (-0.785, 0.65)]
-        fused, _ = occ.fuse([(3, axle)], [(3, w) for w in wheels])
+        parts = [(3, occ.addCylinder(0, -1.1, 0, 0, 2.2, 0, 0.095))]
+        for centre in (-0.7175, 0.7175):
+            parts.append((3, occ.addCylinder(0, centre - 0.09, 0, 0, 0.18, 0, 0.13)))  # hub
+            parts.append((3, occ.addCylinder(0, centre - 0.015, 0, 0, 0.03, 0, 0.41)))  # web
+            outer = occ.addCylinder(0, centre - 0.0675, 0, 0, 0.135, 0, 0.46)
+            inner = occ.addCylinder(0, centre - 0.0675, 0, 0, 0.135, 0, 0.40)
+            rim, _ = occ.cut([(3, outer)], [(3, inner)])
+            parts.extend(rim)
+        fused, _ = occ.fuse(parts[:1], parts[1:])
         occ.synchronize()
         gmsh.model.addPhysicalGroup(3, [t for _, t in fused], name="wheelset")
         gmsh.option.setNumber("Mesh.MeshSizeMax", size)
@@ -88,6 +96,11 @@ def environment() -> dict:
     except ImportError:
         info["blas"] = "threadpoolctl not installed"
     return info
+
+
+def mesh_path(size: float) -> Path:
+    """Cache path of the test body at one element size (the geometry version is in the name)."""
+    return CACHE / f"wheelset_web_{size:g}.msh"
 
 
 def write_results(name: str, payload: dict) -> Path:

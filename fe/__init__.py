@@ -9,7 +9,7 @@ Typical use reads like the maths::
 
 from .assembly import FEModel, assemble, assemble_scalar_mass, assemble_stiffness, expand_to_dofs, lumped_mass
 from .elements import Tet4, Tet10
-from .mass_properties import MassProperties, mass_normalised_rigid_modes, mass_properties, rigid_body_modes
+from .mass_properties import MassProperties, mass_properties, rigid_body_modes
 from .materials import STEEL, Material
 from .mesh import Mesh, elevate_order, from_arrays, read_mesh
 from .solvers import Constraints, Modes, constrained_modes, free_modes, solve_static
@@ -17,6 +17,6 @@ from .solvers import Constraints, Modes, constrained_modes, free_modes, solve_st
 __all__ = [
     "FEModel", "Material", "MassProperties", "Mesh", "Modes", "Constraints", "STEEL", "Tet4", "Tet10",
     "assemble", "assemble_scalar_mass", "assemble_stiffness", "constrained_modes", "elevate_order",
-    "expand_to_dofs", "free_modes", "from_arrays", "lumped_mass", "mass_normalised_rigid_modes",
+    "expand_to_dofs", "free_modes", "from_arrays", "lumped_mass",
     "mass_properties", "read_mesh", "rigid_body_modes", "solve_static",
 ]

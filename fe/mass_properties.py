@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from .assembly import Materials, element_materials
 from .geometry import element_geometry
@@ -80,11 +79,3 @@ def rigid_body_modes(nodes: np.ndarray, origin: np.ndarray | None = None) -> np.
     R[:, 0, 4], R[:, 2, 4] = x[:, 2], -x[:, 0]
     R[:, 0, 5], R[:, 1, 5] = -x[:, 1], x[:, 0]
     return R.reshape(3 * n, 6)
-
-
-def mass_normalised_rigid_modes(nodes: np.ndarray, M: sp.spmatrix, origin: np.ndarray | None = None) -> np.ndarray:
-    """Rigid-body modes made M-orthonormal (X^T M X = I), shape (3N, 6)."""
-    X = rigid_body_modes(nodes, origin)
-    G = X.T @ (M @ X)
-    L = np.linalg.cholesky(G)
-    return np.linalg.solve(L, X.T).T

@@ -22,28 +22,28 @@ from wheelflex.errors import SolverError
 
 
 def _m_orthonormalise(
-    X: np.ndarray, M: sp.spmatrix, reference: float, rank_tol: float = 1e-12
+    X: np.ndarray, MX: np.ndarray, reference: float, rank_tol: float = 1e-12
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """X = Q R with Q^T M Q = I, stably.
+    """X = Q R with Q^T M Q = I, stably, given M X.
 
-    A Householder QR with an SVD of its small triangle gives an orthonormal, well-conditioned
-    factor and reveals the rank
-    (singular values below ``rank_tol * reference`` are dropped: those directions are already in
-    the space); only then is the Gram matrix in M formed, whose condition is that of M alone.
-    A Gram matrix of X itself would square X's condition number and lose the small directions
-    that Lanczos blocks are made of.
+    A Householder QR with an SVD of its small triangle, X = U S V^T, gives an orthonormal,
+    well-conditioned factor and reveals the rank (singular values below ``rank_tol * reference``
+    are dropped: those directions are already in the space); only then is the Gram matrix in M
+    formed, whose condition is that of M alone. A Gram matrix of X itself would square X's
+    condition number and lose the small directions that Lanczos blocks are made of.
+    M U = M X V S^-1 comes from the given M X, so no sparse product is spent here.
 
     Returns Q (n, k), M Q and R (k, b).
     """
     Qe, Re = np.linalg.qr(X)  # Householder: orthonormal to working precision
-    Ur, s, Vt = np.linalg.svd(Re)  # rank from the small triangle's singular values
+    Ur, s, Vt = np.linalg.svd(Re)
     keep = s > rank_tol * reference
-    U, Rk = Qe @ Ur[:, keep], s[keep, None] * Vt[keep]
-    MU = M @ U
+    U = Qe @ Ur[:, keep]
+    MU = MX @ (Vt[keep].T / s[keep])
     L = np.linalg.cholesky(0.5 * (U.T @ MU + MU.T @ U))
     Q = sla.solve_triangular(L, U.T, lower=True).T  # U L^-T
     MQ = sla.solve_triangular(L, MU.T, lower=True).T
-    return Q, MQ, L.T @ Rk
+    return Q, MQ, L.T @ (s[keep, None] * Vt[keep])
 
 
 def block_lanczos(
@@ -112,7 +112,8 @@ def block_lanczos(
     X = rng.standard_normal((n, b))
     for _ in range(2):
         X -= D @ (D.T @ (M @ X))
-    Q, MQ, _ = _m_orthonormalise(X, M, np.linalg.norm(X))
+    Q, MQ, _ = _m_orthonormalise(X, M @ X, np.linalg.norm(X))
+    MQ_previous = np.zeros((n, 0))
     k = r + Q.shape[1]  # columns of V in use
     V[:, r:k] = Q
     block = slice(0, Q.shape[1])  # the current block, in Lanczos (H) numbering
@@ -130,24 +131,27 @@ def block_lanczos(
         if on_block is not None:
             on_block(W.shape[1])
         # In exact arithmetic S Q_j only has components along Q_j and Q_{j-1}: take those out first
-        # (cheap), so that the full pass against all of V only removes rounding-level parts and
-        # one pass is enough (DGKS check: a second pass where a vector still shrank a lot).
-        local = slice(max(r, k - 2 * b - 1), k)
+        # (cheap, and M W follows from the kept M Q blocks), so that the full pass against all of
+        # V only removes rounding-level parts and one pass is enough (DGKS check: a second pass
+        # where a vector still shrank by more than 1/sqrt(2)).
         MW = M @ W
+        local = slice(k - MQ.shape[1] - MQ_previous.shape[1], k)
         coeff = np.zeros((k, W.shape[1]))
         coeff[local] = V[:, local].T @ MW
         W -= V[:, local] @ coeff[local]
+        MW -= np.hstack([MQ_previous, MQ]) @ coeff[local]
         for _ in range(2):
-            MW = M @ W
-            before = np.sqrt(np.einsum("ij,ij->j", W, MW))
+            before = np.sqrt(np.abs(np.einsum("ij,ij->j", W, MW)))
             c = V[:, :k].T @ MW
             W -= V[:, :k] @ c
             coeff += c
-            after = np.sqrt(np.abs(before**2 - np.einsum("ij,ij->j", c, c)))
+            MW = M @ W
+            after = np.sqrt(np.abs(np.einsum("ij,ij->j", W, MW)))
             if np.all(after >= 0.7071 * before):
                 break
         coeff = coeff[r:]  # projections on the deflated vectors are not part of H
-        Qn, MQ, R = _m_orthonormalise(W, M, scale)
+        MQ_previous = MQ
+        Qn, MQ, R = _m_orthonormalise(W, MW, scale)
         t_orth += time.perf_counter() - t1
         dim = k - r
         H[:dim, block] = coeff

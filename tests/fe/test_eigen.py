@@ -57,8 +57,7 @@ def test_mechanism_is_found_even_with_deflation(cylinder_model):
 
 
 def test_non_convergence_is_a_clear_error():
-    n = 200
-    K = sp.diags(np.linspace(1.0, 2.0, n)).tocsr()  # a dense cluster: slow to resolve
+    n = 200  # K = diag(1..2), M = I: a dense cluster of eigenvalues, slow to resolve
     M = sp.identity(n, format="csr")
     solve = lambda B: B / (np.linspace(1.0, 2.0, n) + 1.0)[:, None]
     with pytest.raises(SolverError, match="did not converge"):
