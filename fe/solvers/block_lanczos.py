@@ -3,8 +3,11 @@
 Why not ARPACK alone: ARPACK asks for one solve at a time, and with a sparse direct factor a block
 of right-hand sides costs 4-5x less per vector (measured here with PARDISO: 100 right-hand sides
 in 13 s as a block against 70 s one by one at 1.1 M DOF). This solver builds the Krylov space of
-S = (K - sigma M)^-1 M block by block, keeps every block M-orthogonal to all earlier ones (two
-passes of block Gram-Schmidt, BLAS-3), and takes Ritz pairs of the small block-tridiagonal matrix.
+S = (K - sigma M)^-1 M block by block (12 vectors by default: larger blocks need many more
+vectors here, since the wanted eigenvalues of S span three orders of magnitude), keeps every
+block M-orthogonal to all earlier ones (a local pass against the last two blocks, then one full
+BLAS-3 pass, repeated only where the DGKS test asks), and takes Ritz pairs of the small
+block-tridiagonal matrix.
 A Ritz pair counts as converged when its Lanczos residual ||S x - theta x||_M = ||R_j y_j|| is
 below ``tol * theta``; the space grows until the wanted pairs have converged.
 """
