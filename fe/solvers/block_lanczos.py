@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from wheelflex.errors import SolverError
 
 
-def _m_orthonormalise(
+def m_orthonormalise(
     X: np.ndarray, MX: np.ndarray, reference: float, rank_tol: float = 1e-12
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """X = Q R with Q^T M Q = I, stably, given M X.
@@ -115,7 +115,7 @@ def block_lanczos(
     X = rng.standard_normal((n, b))
     for _ in range(2):
         X -= D @ (D.T @ (M @ X))
-    Q, MQ, _ = _m_orthonormalise(X, M @ X, np.linalg.norm(X))
+    Q, MQ, _ = m_orthonormalise(X, M @ X, np.linalg.norm(X))
     MQ_previous = np.zeros((n, 0))
     k = r + Q.shape[1]  # columns of V in use
     V[:, r:k] = Q
@@ -154,7 +154,7 @@ def block_lanczos(
                 break
         coeff = coeff[r:]  # projections on the deflated vectors are not part of H
         MQ_previous = MQ
-        Qn, MQ, R = _m_orthonormalise(W, MW, scale)
+        Qn, MQ, R = m_orthonormalise(W, MW, scale)
         t_orth += time.perf_counter() - t1
         dim = k - r
         H[:dim, block] = coeff

@@ -22,7 +22,7 @@ from wheelflex.errors import SolverError
 
 from ..progress import counter
 from .constraints import Constraints
-from .block_lanczos import block_lanczos
+from .block_lanczos import block_lanczos, m_orthonormalise
 from .linear import factorize
 from .static import reduce_system
 
@@ -134,6 +134,11 @@ def _arpack(K, M, k, sigma, factor, bar) -> tuple[np.ndarray, np.ndarray, int]:
     return vals, vecs, count[0]
 
 
+def _rigid_threshold(K: sp.spmatrix, M: sp.spmatrix, rigid_tolerance: float) -> float:
+    """omega^2 below which a mode counts as rigid: a fraction of the model's own scale diag K / diag M."""
+    return rigid_tolerance * float(np.mean(K.diagonal() / M.diagonal()))
+
+
 def _mass_normalise(vecs: np.ndarray, M: sp.spmatrix) -> np.ndarray:
     norms = np.sqrt(np.einsum("ij,ij->j", vecs, M @ vecs))
     return vecs / norms
@@ -180,11 +185,12 @@ def free_modes(
     if shift >= 0:
         raise ValueError("the shift of a free-free solve must be negative")
     timings: dict = {}
-    scale = float(np.mean(K.diagonal() / M.diagonal()))
+    threshold = _rigid_threshold(K, M, rigid_tolerance)
     if rigid_modes is not None and method == "block":
-        X = _m_orthonormal(np.asarray(rigid_modes, dtype=float), M)
+        X = np.asarray(rigid_modes, dtype=float)
+        X, _, _ = m_orthonormalise(X, M @ X, np.linalg.norm(X))
         energy = np.einsum("ij,ij->j", X, K @ X)
-        if np.abs(energy).max() > rigid_tolerance * scale:
+        if np.abs(energy).max() > threshold:
             raise SolverError(
                 "the rigid-body modes have strain energy: the body is held somewhere "
                 f"(largest omega^2 {np.abs(energy).max():.3g} rad^2/s^2)"
@@ -198,7 +204,7 @@ def free_modes(
     else:
         k = n_modes + expected_rigid
         vals, vecs, name, count = _shift_invert(K, M, k, shift, solver, progress, method, timings=timings)
-    rigid = np.abs(vals) < rigid_tolerance * scale
+    rigid = np.abs(vals) < threshold
     n_rigid = int(rigid.sum())
     if n_rigid != expected_rigid:
         hint = (
@@ -226,12 +232,6 @@ def free_modes(
     )
 
 
-def _m_orthonormal(X: np.ndarray, M: sp.spmatrix) -> np.ndarray:
-    """Columns of X made M-orthonormal (Cholesky of the Gram matrix; X is well conditioned)."""
-    L = np.linalg.cholesky(X.T @ (M @ X))
-    return np.linalg.solve(L, X.T).T
-
-
 def constrained_modes(
     K: sp.spmatrix,
     M: sp.spmatrix,
@@ -254,7 +254,7 @@ def constrained_modes(
     k = min(n_modes + 6, Kr.shape[0] - 1)
     timings: dict = {}
     vals, vecs, name, count = _shift_invert(Kr, Mr, k, shift, solver, progress, method, timings=timings)
-    rigid = np.abs(vals) < rigid_tolerance * float(np.mean(Kr.diagonal() / Mr.diagonal()))
+    rigid = np.abs(vals) < _rigid_threshold(Kr, Mr, rigid_tolerance)
     elastic = np.flatnonzero(~rigid)[:n_modes]
     if elastic.size < n_modes:
         raise SolverError(f"only {elastic.size} elastic modes could be found, {n_modes} requested")
