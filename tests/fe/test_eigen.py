@@ -33,7 +33,11 @@ def test_block_lanczos_agrees_with_arpack(cylinder_model, deflate):
     block = free_modes(cylinder_model.K, cylinder_model.M, 20, rigid_modes=rigid)
     arpack = free_modes(cylinder_model.K, cylinder_model.M, 20, method="arpack")
     assert block.n_rigid == arpack.n_rigid == 6
-    assert np.allclose(block.frequencies_hz, arpack.frequencies_hz, rtol=1e-9)
+    # Without deflation the rigid modes' shift-inverted eigenvalues (1/|sigma|, 1.5e7 times the
+    # elastic ones here) set a rounding floor eps * 1.5e7 ~ 3e-9 on the elastic Ritz values, which
+    # is what the solver's convergence test allows for; with deflation that floor is gone.
+    rtol = 1e-9 if deflate else 1e-8
+    assert np.allclose(block.frequencies_hz, arpack.frequencies_hz, rtol=rtol)
     # shapes agree up to rotation within the degenerate bending pairs: compare projectors per mode
     M = cylinder_model.M
     overlap = block.shapes.T @ (M @ arpack.shapes)
