@@ -19,10 +19,15 @@ def _add_modes(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "modes",
         help="natural frequencies of a volume mesh (free-free unless --fix is given)",
-        description="Natural frequencies of a solid. Without MESH, the built-in reference "
-        "cylinder (L = 2 m, D = 0.2 m, steel) is meshed and solved.",
+        description="Natural frequencies of a solid: a mesh file, a wheelset (--preset, --spec, "
+        "--cad) meshed on the fly with its materials, or, with none of these, the built-in "
+        "reference cylinder (L = 2 m, D = 0.2 m, steel).",
     )
-    p.add_argument("mesh", nargs="?", help="volume mesh (.msh, .vtu, .vtk, .inp, ...); default: built-in cylinder")
+    p.add_argument("mesh", nargs="?", help="volume mesh (.msh, .vtu, .vtk, .inp, ...)")
+    p.add_argument("--preset", help="a shipped wheelset: standard, locomotive, freight")
+    p.add_argument("--spec", help="a wheelset spec file (TOML)")
+    p.add_argument("--cad", metavar="FILE", help="a CAD wheelset (STEP, IGES, BREP, STL, OBJ), with --map")
+    p.add_argument("--map", metavar="MAP.toml", help="names and materials of the CAD's parts and faces")
     p.add_argument("-n", "--n-modes", type=int, default=12, help="elastic modes to compute (default 12)")
     p.add_argument("--order", type=int, choices=(1, 2), help="element order; 2 elevates a linear mesh")
     p.add_argument(
@@ -33,7 +38,7 @@ def _add_modes(sub: argparse._SubParsersAction) -> None:
         "--fix", action="append", default=[], metavar="GROUP[:xyz]",
         help="hold the nodes of a group (all components, or the ones listed); repeatable",
     )
-    p.add_argument("--size", type=float, default=0.04, help="element size of the built-in cylinder, m")
+    p.add_argument("--size", type=float, help="element size when meshing here, m (cylinder 0.04, wheelsets: the spec's)")
     p.add_argument("--solver", choices=("pardiso", "superlu"), help="sparse direct solver (default: fastest available)")
     p.add_argument("--json", metavar="OUT", help="write frequencies and mass as JSON")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display (default when stderr is not a terminal)")
@@ -41,10 +46,12 @@ def _add_modes(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=_run_modes)
 
 
-def _materials(specs: list[str], block_names: tuple[str, ...]):
+def _materials(specs: list[str], block_names: tuple[str, ...], known: dict | None = None):
+    """Block -> material: a block's --material, else a global --material, else the wheelset's own
+    material for that block, else steel."""
     from fe.materials import STEEL, parse_material
 
-    default = STEEL
+    overall = None
     named = {}
     for spec in specs:
         if "=" in spec:
@@ -53,8 +60,9 @@ def _materials(specs: list[str], block_names: tuple[str, ...]):
                 raise InputError(f"no volume block {block!r} (blocks: {', '.join(block_names)})", "--material", block)
             named[block] = parse_material(text, f"--material {block}")
         else:
-            default = parse_material(spec)
-    return {b: named.get(b, default) for b in block_names}
+            overall = parse_material(spec)
+    known = known or {}
+    return {b: named.get(b) or overall or known.get(b) or STEEL for b in block_names}
 
 
 def _constraints(mesh, specs: list[str]):
@@ -87,13 +95,22 @@ def _run_modes(args: argparse.Namespace) -> int:
     show = (args.progress or sys.stderr.isatty()) and not args.quiet
     if args.n_modes < 1:
         raise InputError(f"must be at least 1, got {args.n_modes}", "-n")
-    if args.mesh is None:
+    wheelset = args.preset or args.spec or args.cad
+    named_materials = None
+    if wheelset and args.mesh:
+        raise InputError("give a mesh file or a wheelset (--preset, --spec, --cad), not both", "wheelflex modes", args.mesh)
+    if wheelset:
+        from .mesh_command import wheelset_mesh
+
+        mesh, named_materials, _, _, _ = wheelset_mesh(args, show)
+    elif args.mesh is None:
         from meshes.primitives import cylinder
 
-        if not args.size > 0:
-            raise InputError(f"must be positive, got {args.size}", "--size")
+        size = 0.04 if args.size is None else args.size
+        if not size > 0:
+            raise InputError(f"must be positive, got {size}", "--size")
         with step("meshing the built-in cylinder", show):
-            mesh = cylinder(size=args.size, order=args.order or 2)
+            mesh = cylinder(size=size, order=args.order or 2)
     else:
         with step(f"reading {args.mesh}", show):
             mesh = read_mesh(args.mesh)
@@ -101,7 +118,7 @@ def _run_modes(args: argparse.Namespace) -> int:
             mesh = elevate_order(mesh)
         elif args.order == 1 and mesh.element is Tet10:
             raise InputError("--order 1 asked for, but the mesh is quadratic (tetra10)", args.mesh, "cells")
-    materials = _materials(args.material, mesh.block_names)
+    materials = _materials(args.material, mesh.block_names, named_materials)
     constraints = _constraints(mesh, args.fix)
     with step(f"assembling {mesh.n_dofs} DOFs ({mesh.n_elements} {mesh.element.__name__})", show):
         fem = assemble(mesh, materials, progress=show)
@@ -142,6 +159,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"wheelflex {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_modes(sub)
+    from .mesh_command import add_mesh_command
+
+    add_mesh_command(sub)
     return parser
 
 
