@@ -39,7 +39,7 @@ from fe.mesh import Mesh
 from fe.progress import step
 from wheelflex.errors import InputError
 
-from .gmsh_model import QualityReport, bounding_volumes, entity_points, mesh_volumes, read_back
+from .gmsh_model import QualityReport, bounding_volumes, entity_points, mesh_volumes, quiet_stdout, read_back
 from .primitives import gmsh_session
 from .selectors import circle_selector, is_circle, matches, surface_selectors
 
@@ -190,7 +190,8 @@ def mesh_cad(
 def _import_occ(gmsh, source: str) -> None:
     occ = gmsh.model.occ
     try:
-        entities = occ.importShapes(source)
+        with quiet_stdout():
+            entities = occ.importShapes(source)
     except Exception as exc:  # gmsh raises a bare Exception with its log message
         raise InputError(f"cannot read the CAD file ({str(exc).splitlines()[0] if str(exc) else 'unreadable'})", source) from None
     if not entities:
@@ -201,6 +202,14 @@ def _import_occ(gmsh, source: str) -> None:
         # valid is left out: it can drop them)
         occ.healShapes(entities, sewFaces=True, makeSolids=True)
         occ.synchronize()
+    if not gmsh.model.getEntities(3) and gmsh.model.getEntities(2):
+        # IGES carries faces, not solids: sew them into one closed shell and fill it
+        try:
+            shell = occ.addSurfaceLoop([t for _, t in gmsh.model.getEntities(2)], sewing=True)
+            occ.addVolume([shell])
+            occ.synchronize()
+        except Exception:
+            pass  # reported below: the faces do not close
     volumes = gmsh.model.getEntities(3)
     if not volumes:
         raise InputError("the shapes do not close into a volume (no solid after healing)", source)

@@ -6,15 +6,31 @@ and turning the result into a :class:`fe.mesh.Mesh`.
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
 from fe.mesh import Mesh, read_mesh
 from fe.progress import step
 from wheelflex.errors import InputError
+
+@contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Silence what OCC's STEP and IGES translators print straight to stdout (file descriptor 1)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
 
 #: gmsh element type numbers of the 4- and 10-node tetrahedra
 TET_TYPES = {1: 4, 2: 11}

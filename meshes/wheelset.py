@@ -10,11 +10,7 @@ edge they lie on, which is how ``journal_left``, ``tread_right`` and the rest ar
 from __future__ import annotations
 
 import math
-import os
-import sys
-from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Iterator
 
 import numpy as np
 
@@ -23,7 +19,7 @@ from fe.mesh import Mesh
 from fe.progress import step
 from wheelflex.errors import InputError
 
-from .gmsh_model import QualityReport, bounding_volumes, entity_points, mesh_volumes, read_back
+from .gmsh_model import QualityReport, bounding_volumes, entity_points, mesh_volumes, quiet_stdout, read_back
 from .outlines import Outline, hub_extent, part_outlines
 from .primitives import gmsh_session
 from .profile import RevolutionProperties, Segment, combine, polygon, revolution_properties
@@ -45,19 +41,6 @@ class MeshedWheelset:
     exact: RevolutionProperties
     exact_by_part: dict[str, RevolutionProperties]
     spec: WheelsetSpec
-
-
-@contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 def exact_properties(spec: WheelsetSpec, outlines: list[Outline] | None = None) -> dict[str, RevolutionProperties]:
@@ -92,7 +75,7 @@ def build_wheelset(
             volume_of = _build_solids(gmsh, outlines)
         names = {tag: name for name, tag in volume_of.items()}
         if step_file is not None:
-            with _quiet_stdout():  # OCC's STEP writer prints its statistics straight to stdout
+            with quiet_stdout():  # OCC's STEP writer prints its statistics straight to stdout
                 gmsh.write(step_file)
         ring_curves = _rolling_circles(gmsh, spec)
         for name, tag in ring_curves.items():

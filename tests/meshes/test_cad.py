@@ -43,8 +43,8 @@ def test_step_round_trip_keeps_mass_and_groups(trip):
     assert len(cad.mesh.node_groups["tread_ring_left"]) == len(built.mesh.node_groups["tread_ring_left"])
 
 
-def cylinder_step(folder, radius=0.1, length=0.5):
-    path = os.path.join(folder, "cyl.step")
+def cylinder_step(folder, radius=0.1, length=0.5, suffix="step"):
+    path = os.path.join(folder, f"cyl.{suffix}")
     with gmsh_session("cyl") as gmsh:
         gmsh.model.occ.addCylinder(0, -length / 2, 0, 0, length, 0, radius)
         gmsh.model.occ.synchronize()
@@ -67,8 +67,9 @@ size = 0.05
 """
 
 
-def test_step_cylinder_with_selectors(tmp_path):
-    step = cylinder_step(str(tmp_path))
+@pytest.mark.parametrize("suffix", ["step", "brep", "iges"])
+def test_cad_cylinder_with_selectors(tmp_path, suffix):
+    step = cylinder_step(str(tmp_path), suffix=suffix)
     cmap = write_map(str(tmp_path), BASE + """
 [surfaces.mantle]
 cylinder = { radius = 0.1, y = [-0.25, 0.25] }
