@@ -134,7 +134,7 @@ def _arpack(K, M, k, sigma, factor, bar) -> tuple[np.ndarray, np.ndarray, int]:
     return vals, vecs, count[0]
 
 
-def _rigid_threshold(K: sp.spmatrix, M: sp.spmatrix, rigid_tolerance: float) -> float:
+def rigid_threshold(K: sp.spmatrix, M: sp.spmatrix, rigid_tolerance: float) -> float:
     """omega^2 below which a mode counts as rigid: a fraction of the model's own scale diag K / diag M."""
     return rigid_tolerance * float(np.mean(K.diagonal() / M.diagonal()))
 
@@ -185,7 +185,7 @@ def free_modes(
     if shift >= 0:
         raise ValueError("the shift of a free-free solve must be negative")
     timings: dict = {}
-    threshold = _rigid_threshold(K, M, rigid_tolerance)
+    threshold = rigid_threshold(K, M, rigid_tolerance)
     if rigid_modes is not None and method == "block":
         X = np.asarray(rigid_modes, dtype=float)
         X, _, _ = m_orthonormalise(X, M @ X, np.linalg.norm(X))
@@ -254,7 +254,7 @@ def constrained_modes(
     k = min(n_modes + 6, Kr.shape[0] - 1)
     timings: dict = {}
     vals, vecs, name, count = _shift_invert(Kr, Mr, k, shift, solver, progress, method, timings=timings)
-    rigid = np.abs(vals) < _rigid_threshold(Kr, Mr, rigid_tolerance)
+    rigid = np.abs(vals) < rigid_threshold(Kr, Mr, rigid_tolerance)
     elastic = np.flatnonzero(~rigid)[:n_modes]
     if elastic.size < n_modes:
         raise SolverError(f"only {elastic.size} elastic modes could be found, {n_modes} requested")

@@ -1,0 +1,101 @@
+"""A reduced basis and the one step every basis ends with: orthogonalisation on K and M.
+
+A Ritz basis Phi (n, m) spans the motions the multibody model may use. Projected, K_r = Phi^T K Phi
+and M_r = Phi^T M Phi; solving the small eigenproblem K_r q = lambda M_r q turns Phi into
+M-orthonormal vectors with diagonal stiffness, rigid-body vectors (lambda ~ 0) first and apart.
+Vectors the others already span are dropped, by a reported tolerance on the eigenvalues of the
+M-Gram matrix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from fe.solvers.eigen import RIGID_TOLERANCE, rigid_threshold
+from wheelflex.errors import SolverError
+
+#: eigenvalues of the normalised M-Gram matrix below this are linearly dependent directions
+DEPENDENCE_TOLERANCE = 1e-10
+
+
+@dataclass(frozen=True, eq=False)
+class ReducedBasis:
+    """An orthogonalised reduced basis.
+
+    Attributes
+    ----------
+    vectors : ndarray, shape (n, m)
+        M-orthonormal basis vectors, rigid-body ones first; m = n_rigid + elastic.
+    eigenvalues : ndarray, shape (m,)
+        omega^2 of each vector in the reduced model, rad^2/s^2 (the diagonal of Phi^T K Phi).
+    n_rigid : int
+        Rigid-body vectors at the start of ``vectors``.
+    method : str
+        How the basis was built ('craig-bampton', ...).
+    dropped : int
+        Input vectors dropped as linearly dependent.
+    dependence_tolerance : float
+        The tolerance that decided it.
+    """
+
+    vectors: np.ndarray
+    eigenvalues: np.ndarray
+    n_rigid: int
+    method: str
+    dropped: int = 0
+    dependence_tolerance: float = DEPENDENCE_TOLERANCE
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        """Natural frequencies of the elastic vectors, Hz."""
+        return np.sqrt(np.abs(self.eigenvalues[self.n_rigid:])) / (2 * np.pi)
+
+    @property
+    def n_vectors(self) -> int:
+        return int(self.vectors.shape[1])
+
+
+def orthogonalise(
+    Phi: np.ndarray,
+    K: sp.spmatrix,
+    M: sp.spmatrix,
+    method: str,
+    dependence_tolerance: float = DEPENDENCE_TOLERANCE,
+    expected_rigid: int | None = None,
+) -> ReducedBasis:
+    """Orthogonalise a Ritz basis on K and M (reduced eigenproblem), dropping dependent vectors.
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (n, m)
+        Basis vectors (any scaling).
+    K, M : sparse (n, n)
+        Stiffness and mass of the full model.
+    expected_rigid
+        If given, the number of rigid-body vectors the basis must contain (6 for a free body);
+        another count is an error.
+    """
+    MPhi = M @ Phi
+    gram = Phi.T @ MPhi
+    scale = 1.0 / np.sqrt(np.diag(gram))
+    gram_n = gram * scale[:, None] * scale[None, :]
+    g_vals, g_vecs = np.linalg.eigh(0.5 * (gram_n + gram_n.T))
+    keep = g_vals > dependence_tolerance * g_vals.max()
+    # an M-orthonormal basis of the span first (well conditioned), then the reduced eigenproblem
+    Q = (Phi * scale) @ (g_vecs[:, keep] / np.sqrt(g_vals[keep]))
+    Kq = Q.T @ (K @ Q)
+    vals, vecs = sla.eigh(0.5 * (Kq + Kq.T))
+    vectors = Q @ vecs
+    # the same rigid-mode threshold as the full-model eigen solves (a fraction of K/M's scale)
+    rigid = np.abs(vals) < rigid_threshold(K, M, RIGID_TOLERANCE)
+    n_rigid = int(rigid.sum())
+    if not np.all(rigid[:n_rigid]):
+        raise SolverError("negative stiffness in the reduced model: K is not positive semi-definite")
+    if expected_rigid is not None and n_rigid != expected_rigid:
+        raise SolverError(f"the reduced basis has {n_rigid} rigid-body modes instead of {expected_rigid}")
+    vals[:n_rigid] = 0.0
+    return ReducedBasis(vectors, vals, n_rigid, method, int((~keep).sum()), dependence_tolerance)

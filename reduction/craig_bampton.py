@@ -1,0 +1,81 @@
+"""Craig-Bampton: fixed-interface normal modes plus static constraint modes of the interface DOFs.
+
+With the DOFs split into interface (b) and interior (i), the basis is
+
+    Phi = [[ I,          0      ],
+           [ -K_ii^-1 K_ib, Phi_i ]]
+
+where the columns of the first block are the constraint modes (a unit displacement of one interface
+DOF, the others held, the interior in static equilibrium) and Phi_i are the lowest normal modes of
+the interior with every interface DOF held. For a free body the constraint modes contain the six
+rigid-body motions exactly whenever the interface holds the body statically (three or more
+non-collinear nodes), so the orthogonalised basis keeps them exact.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from fe.solvers import Constraints, constrained_modes, factorize
+from wheelflex.errors import InputError, SolverError
+
+from .basis import ReducedBasis, orthogonalise
+
+
+def constraint_modes(K: sp.spmatrix, boundary: np.ndarray, solver: str | None = None) -> np.ndarray:
+    """Static constraint modes, shape (n, len(boundary)): unit displacement of each interface DOF."""
+    n = K.shape[0]
+    interior = np.setdiff1d(np.arange(n), boundary)
+    K = sp.csr_matrix(K)
+    Kii = K[interior][:, interior]
+    Kib = K[interior][:, boundary].toarray()
+    factor = factorize(Kii, solver=solver)
+    Psi = np.zeros((n, len(boundary)))
+    Psi[boundary, np.arange(len(boundary))] = 1.0
+    Psi[interior] = -factor.solve(Kib)
+    factor.free()
+    return Psi
+
+
+def craig_bampton(
+    K: sp.spmatrix,
+    M: sp.spmatrix,
+    interface_dofs: np.ndarray,
+    n_modes: int,
+    solver: str | None = None,
+    expected_rigid: int | None = 6,
+    progress: bool = False,
+) -> ReducedBasis:
+    """Craig-Bampton basis of ``n_modes`` fixed-interface modes plus the interface constraint modes,
+    orthogonalised (rigid-body vectors first, exact).
+
+    Parameters
+    ----------
+    K, M : sparse (n, n)
+        Full stiffness (N/m) and mass (kg) matrices.
+    interface_dofs : ndarray of int
+        DOFs kept as interface DOFs (in the full numbering).
+    n_modes
+        Fixed-interface normal modes to include.
+    expected_rigid
+        Rigid-body modes the basis must show (6 for a free body; None: no check).
+    """
+    boundary = np.unique(np.asarray(interface_dofs, dtype=np.int64))
+    n = K.shape[0]
+    if boundary.size == 0:
+        raise InputError("no interface DOFs", "craig_bampton", "interface_dofs")
+    if boundary[0] < 0 or boundary[-1] >= n:
+        raise InputError(f"interface DOFs outside 0..{n - 1}", "craig_bampton", "interface_dofs")
+    if boundary.size + n_modes >= n:
+        raise InputError(f"{boundary.size} interface DOFs and {n_modes} modes exceed the model's {n} DOFs",
+                         "craig_bampton", "interface_dofs")
+    try:
+        Psi = constraint_modes(K, boundary, solver)
+    except SolverError:
+        raise InputError(
+            "the interface does not hold the body (the interior stiffness is singular); "
+            "it needs at least three non-collinear nodes with all their DOFs", "craig_bampton", "interface_dofs",
+        ) from None
+    fixed = constrained_modes(K, M, n_modes, Constraints(n).fix(boundary), solver=solver, progress=progress)
+    return orthogonalise(np.hstack([Psi, fixed.shapes]), K, M, "craig-bampton", expected_rigid=expected_rigid)
