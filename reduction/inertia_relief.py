@@ -1,0 +1,80 @@
+"""Modal + residual flexibility: free-free modes plus inertia-relief attachment modes.
+
+A unit load f at an interface DOF cannot be applied statically to a free body. Inertia relief
+balances it by the rigid-body inertia forces it causes, f_bal = (I - M R R^T) f with R the
+M-orthonormal rigid modes; the balanced load is solved on any statically determinate (3-2-1)
+support, and the rigid part is projected out, u = (I - R R^T M) K_support^-1 f_bal. The result
+does not depend on which support was chosen (a test checks it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from fe.solvers import Constraints, free_modes, solve_static
+
+from .basis import ReducedBasis, orthogonalise
+
+
+def statically_determinate_support(coordinates: np.ndarray) -> np.ndarray:
+    """Six DOFs (3-2-1) that hold a free body without constraining it: node a in x, y, z; node b
+    in the two directions least aligned with a -> b; node c normal to the plane a, b, c."""
+    x = np.asarray(coordinates, dtype=float)
+    a = int(np.argmax(np.linalg.norm(x - x.mean(axis=0), axis=1)))
+    b = int(np.argmax(np.linalg.norm(x - x[a], axis=1)))
+    ab = (x[b] - x[a]) / np.linalg.norm(x[b] - x[a])
+    off_line = (x - x[a]) - np.outer((x - x[a]) @ ab, ab)
+    c = int(np.argmax(np.linalg.norm(off_line, axis=1)))
+    normal = np.cross(ab, x[c] - x[a])
+    b_dirs = np.argsort(np.abs(ab))[:2]
+    c_dir = int(np.argmax(np.abs(normal)))
+    return np.array([3 * a, 3 * a + 1, 3 * a + 2, 3 * b + b_dirs[0], 3 * b + b_dirs[1], 3 * c + c_dir])
+
+
+def inertia_relief_modes(
+    K: sp.spmatrix,
+    M: sp.spmatrix,
+    load_dofs: np.ndarray,
+    rigid_modes: np.ndarray,
+    support: np.ndarray,
+    solver: str | None = None,
+) -> np.ndarray:
+    """Inertia-relief attachment modes, shape (n, len(load_dofs)), M-orthogonal to ``rigid_modes``.
+
+    Parameters
+    ----------
+    load_dofs
+        DOFs that receive a unit load each.
+    rigid_modes : ndarray (n, 6)
+        M-orthonormal rigid-body modes.
+    support
+        Six DOFs of a statically determinate support (:func:`statically_determinate_support`).
+    """
+    n = K.shape[0]
+    R = np.asarray(rigid_modes)
+    F = np.zeros((n, len(load_dofs)))
+    F[np.asarray(load_dofs), np.arange(len(load_dofs))] = 1.0
+    F_bal = F - M @ (R @ (R.T @ F))
+    U = solve_static(K, F_bal, Constraints(n).fix(np.asarray(support)), solver=solver).u
+    return U - R @ (R.T @ (M @ U))
+
+
+def modal_residual_flexibility(
+    K: sp.spmatrix,
+    M: sp.spmatrix,
+    interface_dofs: np.ndarray,
+    n_modes: int,
+    rigid_modes: np.ndarray,
+    coordinates: np.ndarray,
+    solver: str | None = None,
+) -> ReducedBasis:
+    """Free-free modes plus inertia-relief attachment modes of the interface DOFs, orthogonalised.
+
+    ``rigid_modes`` (n, 6) are the body's rigid-body motions (any scaling; they are
+    M-orthonormalised here) and are kept exact in the basis.
+    """
+    modes = free_modes(K, M, n_modes, solver=solver, rigid_modes=rigid_modes)
+    R = modes.rigid_shapes
+    attach = inertia_relief_modes(K, M, interface_dofs, R, statically_determinate_support(coordinates), solver)
+    return orthogonalise(np.hstack([R, modes.shapes, attach]), K, M, "modal-residual-flexibility", expected_rigid=6)

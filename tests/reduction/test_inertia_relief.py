@@ -1,0 +1,50 @@
+"""Inertia-relief attachment modes and the modal + residual flexibility basis."""
+
+import numpy as np
+import pytest
+
+from fe.mass_properties import rigid_body_modes
+from fe.solvers import Constraints, free_modes, solve_static
+from fe.solvers.constraints import dofs_of
+from reduction.inertia_relief import inertia_relief_modes, modal_residual_flexibility, statically_determinate_support
+
+
+@pytest.fixture(scope="module")
+def rigid(cylinder_model):
+    return free_modes(cylinder_model.K, cylinder_model.M, 2, rigid_modes=rigid_body_modes(cylinder_model.mesh.nodes)).rigid_shapes
+
+
+def test_attachment_modes_do_not_depend_on_the_support(cylinder_model, rigid):
+    K, M, nodes = cylinder_model.K, cylinder_model.M, cylinder_model.mesh.nodes
+    load = dofs_of(cylinder_model.mesh.node_groups["end_top"][:3])
+    one = inertia_relief_modes(K, M, load, rigid, statically_determinate_support(nodes))
+    # the same rule applied to every 7th node picks other nodes: map its DOFs back
+    subset = np.arange(1, len(nodes), 7)
+    local = statically_determinate_support(nodes[subset])
+    other_support = 3 * subset[local // 3] + local % 3
+    two = inertia_relief_modes(K, M, load, rigid, other_support)
+    assert not np.array_equal(np.sort(other_support), np.sort(statically_determinate_support(nodes)))
+    assert np.allclose(one, two, atol=1e-9 * np.abs(one).max())
+    # and they carry no rigid-body motion
+    assert np.abs(rigid.T @ (M @ one)).max() < 1e-9 * np.abs(one).max()
+
+
+def test_basis_reproduces_a_balanced_static_load_and_the_frequencies(cylinder_model, rigid):
+    K, M, nodes = cylinder_model.K, cylinder_model.M, cylinder_model.mesh.nodes
+    top = cylinder_model.mesh.node_groups["end_top"]
+    interface = dofs_of(top)
+    basis = modal_residual_flexibility(K, M, interface, 12, rigid_body_modes(nodes), nodes)
+    assert basis.n_rigid == 6
+    full = free_modes(K, M, 12, rigid_modes=rigid_body_modes(nodes))
+    ratio = basis.frequencies_hz[:12] / full.frequencies_hz
+    assert np.all(ratio >= 1 - 1e-9) and np.all(ratio - 1 < 1e-6)  # the free modes are in the basis
+    # static response to a lateral end load, balanced by inertia: reduced = full
+    f = np.zeros(K.shape[0])
+    f[interface[0::3]] = 1.0 / len(top)
+    f_bal = f - M @ (rigid @ (rigid.T @ f))
+    u_full = solve_static(K, f_bal, Constraints(K.shape[0]).fix(statically_determinate_support(nodes))).u
+    u_full -= rigid @ (rigid.T @ (M @ u_full))
+    V = basis.vectors[:, basis.n_rigid:]
+    q = (V.T @ f_bal) / basis.eigenvalues[basis.n_rigid:]
+    u_red = V @ q
+    assert np.linalg.norm(u_red - u_full) < 1e-6 * np.linalg.norm(u_full)
