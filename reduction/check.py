@@ -1,0 +1,96 @@
+"""The check every reduced body must pass: its frequencies against the full FE model, paired by MAC.
+
+Full modes and reduced modes are paired by the largest modal assurance criterion
+MAC(a, b) = (a^T M b)^2 / ((a^T M a)(b^T M b)), one-to-one (an assignment problem). A bending
+pair of an axisymmetric body is degenerate: each member may be any rotation within the pair, so
+the MAC reported for a full mode is the part of it that the paired reduced mode and its
+near-equal partners (within 0.5 % in frequency) span together.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import linear_sum_assignment
+
+from .basis import ReducedBasis
+
+#: the frequency error a reduced body may show (the 5 % rule of papers 001 and 004)
+DEFAULT_THRESHOLD_PCT = 5.0
+#: reduced modes this close in frequency count as one degenerate group for the MAC
+DEGENERATE = 5e-3
+
+
+def mac_matrix(A: np.ndarray, B: np.ndarray, M: sp.spmatrix) -> np.ndarray:
+    """MAC of every column of A against every column of B, shape (a, b)."""
+    MB = M @ B
+    cross = A.T @ MB
+    return cross**2 / (np.einsum("ij,ij->j", A, M @ A)[:, None] * np.einsum("ij,ij->j", B, MB)[None, :])
+
+
+@dataclass(frozen=True)
+class ModePair:
+    fe_hz: float
+    reduced_hz: float
+    error_pct: float
+    mac: float
+    label: str | None = None
+
+
+@dataclass(frozen=True)
+class FrequencyCheck:
+    """Paired frequencies, the largest error and whether it is within the threshold."""
+
+    pairs: tuple[ModePair, ...]
+    threshold_pct: float
+
+    @property
+    def max_error_pct(self) -> float:
+        return max(abs(p.error_pct) for p in self.pairs)
+
+    @property
+    def passed(self) -> bool:
+        return self.max_error_pct <= self.threshold_pct
+
+    def to_json(self) -> dict:
+        return {
+            "modes": [{"fe_hz": p.fe_hz, "reduced_hz": p.reduced_hz, "error_pct": p.error_pct, "mac": p.mac,
+                       "label": p.label} for p in self.pairs],
+            "max_error_pct": self.max_error_pct,
+            "pass": self.passed,
+        }
+
+
+def frequency_check(
+    fe_frequencies_hz: np.ndarray,
+    fe_shapes: np.ndarray,
+    basis: ReducedBasis,
+    M: sp.spmatrix,
+    threshold_pct: float = DEFAULT_THRESHOLD_PCT,
+) -> FrequencyCheck:
+    """Pair the full FE elastic modes with the reduced basis's elastic modes and compare frequencies.
+
+    Parameters
+    ----------
+    fe_frequencies_hz : ndarray (k,)
+        Full-model elastic frequencies, Hz.
+    fe_shapes : ndarray (n, k)
+        Their mode shapes.
+    basis
+        The reduced basis (vectors in the full DOFs).
+    M : sparse (n, n)
+        Mass matrix of the full model.
+    """
+    reduced = basis.vectors[:, basis.n_rigid:]
+    f_red = basis.frequencies_hz
+    mac = mac_matrix(fe_shapes, reduced, M)
+    rows, cols = linear_sum_assignment(-mac)
+    pairs = []
+    for i, j in sorted(zip(rows, cols)):
+        group = np.flatnonzero(np.abs(f_red - f_red[j]) <= DEGENERATE * f_red[j])
+        captured = float(mac[i, group].sum())  # the reduced modes are M-orthonormal: MACs add up
+        error = 100.0 * (f_red[j] - fe_frequencies_hz[i]) / fe_frequencies_hz[i]
+        pairs.append(ModePair(float(fe_frequencies_hz[i]), float(f_red[j]), float(error), min(captured, 1.0)))
+    return FrequencyCheck(tuple(pairs), threshold_pct)
