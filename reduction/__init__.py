@@ -10,7 +10,7 @@ from .inertia_relief import inertia_relief_modes, modal_residual_flexibility, st
 from .interfaces import CoupledModel, RigidInterface, couple, rigid_interface
 
 __all__ = [
-    "FrequencyCheck", "frequency_check", "mac_matrix", "CoupledModel", "ReducedBasis", "RigidInterface", "constraint_modes", "couple", "craig_bampton",
-    "inertia_relief_modes", "modal_residual_flexibility", "orthogonalise", "rigid_interface",
-    "statically_determinate_support",
+    "CoupledModel", "FrequencyCheck", "ReducedBasis", "RigidInterface", "constraint_modes", "couple",
+    "craig_bampton", "frequency_check", "inertia_relief_modes", "mac_matrix", "modal_residual_flexibility",
+    "orthogonalise", "rigid_interface", "statically_determinate_support",
 ]
