@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import os
 import tempfile
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,6 +41,7 @@ from wheelflex.errors import InputError
 from .gmsh_model import QualityReport, bounding_volumes, entity_points, mesh_volumes, quiet_stdout, read_back
 from .primitives import gmsh_session
 from .selectors import circle_selector, is_circle, matches, surface_selectors
+from .spec import read_toml
 
 CAD_SUFFIXES = (".step", ".stp", ".iges", ".igs", ".brep")
 SURFACE_SUFFIXES = (".stl", ".obj")
@@ -75,13 +75,7 @@ class CadMap:
 def load_map(path: str | os.PathLike[str]) -> CadMap:
     """Read and check a selector map."""
     source = str(path)
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        raise InputError("no such file", source) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML: {exc}", source) from None
+    data = read_toml(path)
     unknown = sorted(set(data) - {"materials", "volumes", "surfaces", "curves", "mesh"})
     if unknown:
         raise InputError("unknown table (materials, volumes, surfaces, curves, mesh)", source, unknown[0])

@@ -178,19 +178,23 @@ class _Reader:
             raise self.fail(unknown[0], "unknown field (a misspelling?)")
 
 
-def load_spec(path: str | os.PathLike[str]) -> WheelsetSpec:
-    """Read and check a wheelset spec file."""
+def read_toml(path: str | os.PathLike[str]) -> dict:
+    """A TOML file's contents, or an :class:`InputError` naming the file (missing, unreadable, bad TOML)."""
     source = str(path)
     try:
         with open(path, "rb") as f:
-            data = tomllib.load(f)
+            return tomllib.load(f)
     except FileNotFoundError:
         raise InputError("no such file", source) from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML: {exc}", source) from None
     except OSError as exc:
         raise InputError(f"cannot read: {exc.strerror}", source) from None
-    return parse_spec(data, source, base=Path(path).parent)
+
+
+def load_spec(path: str | os.PathLike[str]) -> WheelsetSpec:
+    """Read and check a wheelset spec file."""
+    return parse_spec(read_toml(path), str(path), base=Path(path).parent)
 
 
 def preset_path(name: str) -> Path:
@@ -344,7 +348,7 @@ def with_mesh(spec: WheelsetSpec, **changes: Any) -> WheelsetSpec:
 
 def check_layout(spec: WheelsetSpec) -> None:
     """Parts must sit on the axle, inside its length, and not overlap each other."""
-    from .outlines import axle_length, axle_radius_under, part_extents
+    from .outlines import axle_length, axle_radius_under, hub_extent, part_extents
 
     half = axle_length(spec.axle) / 2
     extents = part_extents(spec)
@@ -360,12 +364,6 @@ def check_layout(spec: WheelsetSpec) -> None:
         if y0 < -half or y1 > half:
             raise InputError(f"{name} ({y0:.3f} .. {y1:.3f} m) is off the axle (+-{half:.3f} m)", spec.source, field_name)
         try:
-            axle_radius_under(spec.axle, *_hub(spec, name))
+            axle_radius_under(spec.axle, *hub_extent(spec, name))
         except ValueError as exc:
             raise InputError(f"{name}: {exc}", spec.source, field_name) from None
-
-
-def _hub(spec: WheelsetSpec, name: str) -> tuple[float, float]:
-    from .outlines import hub_extent
-
-    return hub_extent(spec, name)

@@ -102,7 +102,7 @@ def _run_modes(args: argparse.Namespace) -> int:
     if wheelset:
         from .mesh_command import wheelset_mesh
 
-        mesh, named_materials, _, _, _ = wheelset_mesh(args, show)
+        mesh, named_materials, *_ = wheelset_mesh(args, show)
     elif args.mesh is None:
         from meshes.primitives import cylinder
 

@@ -25,7 +25,8 @@ def add_source_arguments(p: argparse.ArgumentParser, spec_positional: bool) -> N
 
 
 def wheelset_mesh(args: argparse.Namespace, show: bool, msh_file: str | None = None, step_file: str | None = None):
-    """(mesh, materials, quality, exact properties or None, description) from the source options."""
+    """(mesh, materials, quality, exact properties, description, spec) from the source options;
+    exact properties and spec are None for CAD."""
     from meshes.spec import load_preset, load_spec, with_mesh
 
     spec_path = getattr(args, "spec", None)
@@ -41,13 +42,13 @@ def wheelset_mesh(args: argparse.Namespace, show: bool, msh_file: str | None = N
         if not args.map:
             raise InputError("a CAD file needs --map MAP.toml naming its parts and faces", "--cad", args.cad)
         result = mesh_cad(args.cad, args.map, size=args.size, order=args.order, progress=show, msh_file=msh_file)
-        return result.mesh, result.materials, result.quality, None, f"CAD {args.cad}"
+        return result.mesh, result.materials, result.quality, None, f"CAD {args.cad}", None
     from meshes.wheelset import build_wheelset
 
     spec = load_preset(args.preset) if args.preset else load_spec(spec_path)
     spec = with_mesh(spec, size=args.size, order=args.order)
     built = build_wheelset(spec, progress=show, msh_file=msh_file, step_file=step_file)
-    return built.mesh, built.materials, built.quality, built.exact, spec.description or spec.name
+    return built.mesh, built.materials, built.quality, built.exact, spec.description or spec.name, spec
 
 
 def add_mesh_command(sub: argparse._SubParsersAction) -> None:
@@ -85,7 +86,7 @@ def run_mesh(args: argparse.Namespace) -> int:
         msh_file = tmp_out + ".msh" if suffix == ".msh" else None
         step_file = tmp_step + ".step" if tmp_step else None
         try:
-            mesh, materials, quality, exact, what = wheelset_mesh(args, show, msh_file=msh_file, step_file=step_file)
+            mesh, materials, quality, exact, what, spec = wheelset_mesh(args, show, msh_file=msh_file, step_file=step_file)
             check = check_mass(mesh, materials, exact)
             if check.worst() > args.max_mass_error:
                 ref, name = max(((r, f) for r, d in check.deviations.items() for f in d),
@@ -101,20 +102,18 @@ def run_mesh(args: argparse.Namespace) -> int:
                 write_mesh(mesh, tmp_out, materials, suffix=suffix)
             if step_file:
                 os.replace(step_file, tmp_step)
-                from meshes.spec import load_preset, load_spec
                 from meshes.wheelset import selector_map
 
-                spec = load_preset(args.preset) if args.preset else load_spec(args.spec)
                 tmp_map = outputs.enter_context(atomic_path(map_path_for(args.step)))
                 with open(tmp_map, "w") as f:
-                    f.write(selector_map(with_mesh_size(spec, args)))
+                    f.write(selector_map(spec))
         finally:
             for leftover in (msh_file, step_file):
                 if leftover and os.path.exists(leftover):
                     os.remove(leftover)
         summary = summarise(mesh, materials, quality, check, what, args.output)
         if args.json:
-            outputs.enter_context(_json_later(args.json, summary, write_json))
+            write_json(outputs.enter_context(atomic_path(args.json)), summary)
     print_summary(summary)
     return 0
 
@@ -123,27 +122,6 @@ def map_path_for(step_path: str) -> str:
     """Where the selector map of an exported STEP goes: beside it, ``NAME.map.toml``."""
     root, _ = os.path.splitext(step_path)
     return root + ".map.toml"
-
-
-def with_mesh_size(spec, args):
-    from meshes.spec import with_mesh
-
-    return with_mesh(spec, size=args.size, order=args.order)
-
-
-class _json_later:
-    """Writes the summary JSON as the last output, after the mesh is in place."""
-
-    def __init__(self, path, payload, writer):
-        self.path, self.payload, self.writer = path, payload, writer
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.writer(self.path, self.payload)
-        return False
 
 
 def summarise(mesh, materials, quality, check, what: str, output: str) -> dict:
