@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fe.materials import STEEL, Material, check_material
+from fe.materials import STEEL, Material
 from fe.mesh import Mesh
 from fe.progress import step
 from wheelflex.errors import InputError
@@ -41,7 +41,7 @@ from wheelflex.errors import InputError
 from .gmsh_model import QualityReport, bounding_volumes, entity_points, mesh_volumes, quiet_stdout, read_back
 from .primitives import gmsh_session
 from .selectors import circle_selector, is_circle, matches, surface_selectors
-from .spec import read_toml
+from .spec import TableReader, read_materials, read_toml
 
 CAD_SUFFIXES = (".step", ".stp", ".iges", ".igs", ".brep")
 SURFACE_SUFFIXES = (".stl", ".obj")
@@ -79,13 +79,7 @@ def load_map(path: str | os.PathLike[str]) -> CadMap:
     unknown = sorted(set(data) - {"materials", "volumes", "surfaces", "curves", "mesh"})
     if unknown:
         raise InputError("unknown table (materials, volumes, surfaces, curves, mesh)", source, unknown[0])
-    materials = {}
-    for name, m in data.get("materials", {}).items():
-        try:
-            materials[name] = Material(float(m["E"]), float(m["nu"]), float(m["rho"]))
-            check_material(materials[name])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise InputError(f"needs numbers E, nu, rho ({exc})", source, f"materials.{name}") from None
+    materials = read_materials(TableReader(data, source).sub("materials", {}))
     volumes = {}
     for name, v in data.get("volumes", {}).items():
         where = f"volumes.{name}"

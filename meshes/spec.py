@@ -123,7 +123,7 @@ class WheelsetSpec:
         return self.rolling_circle_y - self.wheel.rolling_circle
 
 
-class _Reader:
+class TableReader:
     """Typed access to a TOML table, with errors that name the file and the field path."""
 
     def __init__(self, table: dict, source: str, path: str = "") -> None:
@@ -160,17 +160,17 @@ class _Reader:
             raise self.fail(key, f"must be a string, got {value!r}")
         return value
 
-    def sub(self, key: str, default: Any = ...) -> "_Reader":
+    def sub(self, key: str, default: Any = ...) -> "TableReader":
         value = self.get(key, default)
         if not isinstance(value, dict):
             raise self.fail(key, "must be a table")
-        return _Reader(value, self.source, self.where(key))
+        return TableReader(value, self.source, self.where(key))
 
-    def items(self, key: str, default: Any = ...) -> list["_Reader"]:
+    def items(self, key: str, default: Any = ...) -> list["TableReader"]:
         value = self.get(key, default)
         if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
             raise self.fail(key, "must be an array of tables")
-        return [_Reader(v, self.source, f"{self.where(key)}[{i}]") for i, v in enumerate(value)]
+        return [TableReader(v, self.source, f"{self.where(key)}[{i}]") for i, v in enumerate(value)]
 
     def done(self) -> None:
         unknown = sorted(set(self.table) - self.used)
@@ -190,6 +190,21 @@ def read_toml(path: str | os.PathLike[str]) -> dict:
         raise InputError(f"not valid TOML: {exc}", source) from None
     except OSError as exc:
         raise InputError(f"cannot read: {exc.strerror}", source) from None
+
+
+def read_materials(mats: "TableReader") -> dict[str, Material]:
+    """The ``[materials]`` table: NAME = {E, nu, rho}, each checked (errors name materials.NAME.FIELD)."""
+    materials = {}
+    for name in mats.table:
+        m = mats.sub(name)
+        values = {k: m.number(k, positive=(k != "nu"), minimum=(0.0 if k != "nu" else None)) for k in ("E", "nu", "rho")}
+        m.done()
+        try:
+            check_material(Material(**values), source=f"{mats.source}: materials.{name}")
+        except InputError as exc:
+            raise InputError(exc.problem, mats.source, f"{m.path}.{exc.field}") from None
+        materials[name] = Material(**values)
+    return materials
 
 
 def load_spec(path: str | os.PathLike[str]) -> WheelsetSpec:
@@ -212,20 +227,10 @@ def load_preset(name: str) -> WheelsetSpec:
 
 def parse_spec(data: dict, source: str, base: Path | None = None) -> WheelsetSpec:
     """Build and check a :class:`WheelsetSpec` from the parsed TOML ``data``."""
-    top = _Reader(data, source)
-    materials = {}
-    mats = top.sub("materials")
-    for name in mats.table:
-        m = mats.sub(name)
-        values = {k: m.number(k, positive=(k != "nu"), minimum=(0.0 if k != "nu" else None)) for k in ("E", "nu", "rho")}
-        m.done()
-        try:
-            check_material(Material(**values), source=f"{source}: materials.{name}")
-        except InputError as exc:
-            raise InputError(exc.problem, source, f"materials.{name}.{exc.field}") from None
-        materials[name] = Material(**values)
+    top = TableReader(data, source)
+    materials = read_materials(top.sub("materials"))
 
-    def material(reader: _Reader) -> str:
+    def material(reader: TableReader) -> str:
         name = reader.text("material")
         if name not in materials:
             raise reader.fail("material", f"no material {name!r} in [materials] ({', '.join(materials)})")
@@ -291,7 +296,7 @@ def parse_spec(data: dict, source: str, base: Path | None = None) -> WheelsetSpe
     if wheel.rim_thickness >= wheel.diameter / 2 - wheel.hub_diameter / 2:
         raise InputError("rim reaches below the hub", source, "wheel.rim_thickness")
 
-    def hub_web_ring(r: _Reader, kind: str) -> HubWebRing:
+    def hub_web_ring(r: TableReader, kind: str) -> HubWebRing:
         part = HubWebRing(
             kind=kind, material=material(r), position=r.number("position", minimum=None, positive=False),
             hub_length=r.number("hub_length"), hub_diameter=r.number("hub_diameter"),
