@@ -46,6 +46,7 @@ def craig_bampton(
     solver: str | None = None,
     expected_rigid: int | None = 6,
     progress: bool = False,
+    extra_vectors: np.ndarray | None = None,
 ) -> ReducedBasis:
     """Craig-Bampton basis of ``n_modes`` fixed-interface modes plus the interface constraint modes,
     orthogonalised (rigid-body vectors first, exact).
@@ -60,6 +61,8 @@ def craig_bampton(
         Fixed-interface normal modes to include.
     expected_rigid
         Rigid-body modes the basis must show (6 for a free body; None: no check).
+    extra_vectors : ndarray (n, k), optional
+        Further Ritz vectors (attachment modes of tread loads, say) orthogonalised with the rest.
     """
     boundary = np.unique(np.asarray(interface_dofs, dtype=np.int64))
     n = K.shape[0]
@@ -78,4 +81,5 @@ def craig_bampton(
             "it needs at least three non-collinear nodes with all their DOFs", "craig_bampton", "interface_dofs",
         ) from None
     fixed = constrained_modes(K, M, n_modes, Constraints(n).fix(boundary), solver=solver, progress=progress)
-    return orthogonalise(np.hstack([Psi, fixed.shapes]), K, M, "craig-bampton", expected_rigid=expected_rigid)
+    parts = [Psi, fixed.shapes] + ([] if extra_vectors is None else [np.asarray(extra_vectors)])
+    return orthogonalise(np.hstack(parts), K, M, "craig-bampton", expected_rigid=expected_rigid)

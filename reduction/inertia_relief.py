@@ -32,20 +32,28 @@ def statically_determinate_support(coordinates: np.ndarray) -> np.ndarray:
     return np.array([3 * a, 3 * a + 1, 3 * a + 2, 3 * b + b_dirs[0], 3 * b + b_dirs[1], 3 * c + c_dir])
 
 
+def unit_loads(n: int, dofs: np.ndarray) -> np.ndarray:
+    """Unit loads, shape (n, len(dofs)): column k is a unit force on DOF dofs[k]."""
+    dofs = np.asarray(dofs, dtype=np.int64)
+    F = np.zeros((n, dofs.size))
+    F[dofs, np.arange(dofs.size)] = 1.0
+    return F
+
+
 def inertia_relief_modes(
     K: sp.spmatrix,
     M: sp.spmatrix,
-    load_dofs: np.ndarray,
+    loads: np.ndarray,
     rigid_modes: np.ndarray,
     support: np.ndarray,
     solver: str | None = None,
 ) -> np.ndarray:
-    """Inertia-relief attachment modes, shape (n, len(load_dofs)), M-orthogonal to ``rigid_modes``.
+    """Inertia-relief attachment modes, shape (n, k), M-orthogonal to ``rigid_modes``.
 
     Parameters
     ----------
-    load_dofs
-        DOFs that receive a unit load each.
+    loads : ndarray (n, k)
+        Load patterns, N (:func:`unit_loads` for unit loads on DOFs).
     rigid_modes : ndarray (n, 6)
         M-orthonormal rigid-body modes.
     support
@@ -53,8 +61,7 @@ def inertia_relief_modes(
     """
     n = K.shape[0]
     R = np.asarray(rigid_modes)
-    F = np.zeros((n, len(load_dofs)))
-    F[np.asarray(load_dofs), np.arange(len(load_dofs))] = 1.0
+    F = np.asarray(loads, dtype=float).reshape(n, -1)
     F_bal = F - M @ (R @ (R.T @ F))
     U = solve_static(K, F_bal, Constraints(n).fix(np.asarray(support)), solver=solver).u
     return U - R @ (R.T @ (M @ U))
@@ -66,15 +73,26 @@ def modal_residual_flexibility(
     interface_dofs: np.ndarray,
     n_modes: int,
     rigid_modes: np.ndarray,
-    coordinates: np.ndarray,
+    support: np.ndarray,
     solver: str | None = None,
+    extra_loads: np.ndarray | None = None,
+    progress: bool = False,
 ) -> ReducedBasis:
     """Free-free modes plus inertia-relief attachment modes of the interface DOFs, orthogonalised.
 
-    ``rigid_modes`` (n, 6) are the body's rigid-body motions (any scaling; they are
-    M-orthonormalised here) and are kept exact in the basis.
+    Parameters
+    ----------
+    rigid_modes : ndarray (n, 6)
+        The body's rigid-body motions (any scaling; M-orthonormalised here), kept exact.
+    support
+        Six DOFs of a statically determinate support (:func:`statically_determinate_support`).
+    extra_loads : ndarray (n, k), optional
+        Further load patterns (tread harmonics, say) whose attachment modes join the basis.
     """
-    modes = free_modes(K, M, n_modes, solver=solver, rigid_modes=rigid_modes)
+    modes = free_modes(K, M, n_modes, solver=solver, rigid_modes=rigid_modes, progress=progress)
     R = modes.rigid_shapes
-    attach = inertia_relief_modes(K, M, interface_dofs, R, statically_determinate_support(coordinates), solver)
+    F = unit_loads(K.shape[0], interface_dofs)
+    if extra_loads is not None:
+        F = np.hstack([F, extra_loads])
+    attach = inertia_relief_modes(K, M, F, R, support, solver)
     return orthogonalise(np.hstack([R, modes.shapes, attach]), K, M, "modal-residual-flexibility", expected_rigid=6)

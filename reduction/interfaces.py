@@ -1,10 +1,22 @@
-"""Rigid (RBE2) interfaces: a master node with six DOFs that carries a surface group rigidly.
+"""Interfaces: where the multibody model connects to the body, and the coupled model they make.
 
-Each slave node s of an RBE2 interface with master point x_m moves as
-u_s = u_m + theta_m x (x_s - x_m), so the full displacement is u = T q with q the DOFs of every
-node that is not a slave, followed by the six master DOFs (u_x, u_y, u_z, theta_x, theta_y,
-theta_z) of each interface. K and M of the coupled model are T^T K T and T^T M T, and the master
-DOFs are what Craig-Bampton keeps as interface DOFs.
+Three kinds, all eliminated by one transformation u = T q of the full node-interleaved DOFs u:
+
+- **RBE2 (rigid)**: a master node with six DOFs (u_x, u_y, u_z, theta_x, theta_y, theta_z) at a
+  reference point carries its slave nodes rigidly, u_s = u_m + theta_m x (x_s - x_m). The slave
+  DOFs leave q; the six master DOFs are appended. It stiffens the surface it holds.
+- **RBE3 (distributing)**: the master moves with the weighted average motion of its slaves. A
+  master force F and moment M are spread over the slaves as statically equivalent nodal forces
+  f_i = w_i (F / sum w + b x rho_i), b = J^-1 (M - rbar x F), with rho_i = x_i - x_c about the
+  weighted centroid x_c, rbar = x_c - x_m and J = sum w_i (|rho_i|^2 I - rho_i rho_i^T); by virtual
+  work the master motion is u_m = D^T u_s with D that distribution. It adds no stiffness. The
+  constraint u_m = D^T u_s is eliminated by expressing six slave DOFs (the best conditioned ones,
+  by pivoted QR) through the master and the other slaves.
+- **Node set (raw)**: every DOF of the listed nodes is an interface DOF (as with the 261 master
+  nodes of seed 001, or a tread ring that a moving contact force is interpolated on).
+
+The interface DOFs of each interface, in q, are what Craig-Bampton holds and what the
+inertia-relief attachment modes load.
 """
 
 from __future__ import annotations
@@ -12,42 +24,236 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 
+from fe.mesh import Mesh
 from fe.rotating import skew
 from wheelflex.errors import InputError
 
+KINDS = ("rbe2", "rbe3", "nodes")
+
 
 @dataclass(frozen=True, eq=False)
-class RigidInterface:
-    """A named RBE2 coupling: ``nodes`` (slave node indices) carried by a master at ``point`` (m)."""
+class Interface:
+    """A named interface.
+
+    Attributes
+    ----------
+    name : str
+        Its name in the flexible-body file.
+    kind : str
+        'rbe2', 'rbe3' or 'nodes'.
+    nodes : ndarray of int, shape (s,)
+        The slave nodes (for 'nodes': the interface nodes themselves), sorted.
+    point : ndarray, shape (3,)
+        Master point, m (for 'nodes': the centroid of the nodes, for reference only).
+    weights : ndarray, shape (s,)
+        RBE3 weights (tributary area, m^2, or any positive numbers); ones for the other kinds.
+    group : str
+        The mesh group it was made from ('' if given as nodes).
+    """
 
     name: str
+    kind: str
     nodes: np.ndarray
     point: np.ndarray
+    weights: np.ndarray
+    group: str = ""
+
+    @property
+    def n_dofs(self) -> int:
+        """Interface DOFs it contributes: six for a master node, three per node for a node set."""
+        return 3 * self.nodes.size if self.kind == "nodes" else 6
 
 
-def rigid_interface(name: str, nodes: np.ndarray, coordinates: np.ndarray, point: np.ndarray | None = None) -> RigidInterface:
-    """An RBE2 interface on ``nodes``; the master sits at ``point`` or, by default, their centroid."""
-    nodes = np.unique(np.asarray(nodes, dtype=np.int64))
+def _make(name: str, kind: str, nodes: np.ndarray, coordinates: np.ndarray, point, weights, group: str) -> Interface:
+    if kind not in KINDS:
+        raise InputError(f"unknown kind {kind!r} (one of {', '.join(KINDS)})", "interface", name)
+    nodes = np.asarray(nodes, dtype=np.int64)
+    order = np.argsort(nodes)
+    nodes = nodes[order]
     if nodes.size == 0:
         raise InputError("the interface has no nodes", "interface", name)
-    master = np.mean(coordinates[nodes], axis=0) if point is None else np.asarray(point, dtype=float)
-    return RigidInterface(name, nodes, master)
+    if np.any(np.diff(nodes) == 0):
+        raise InputError("a node is listed twice", "interface", name)
+    w = np.ones(nodes.size) if weights is None else np.asarray(weights, dtype=float)[order]
+    if w.shape != nodes.shape or not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise InputError("weights must be positive, one per node", "interface", name)
+    x = np.asarray(coordinates, dtype=float)[nodes]
+    centroid = (w @ x) / w.sum()
+    master = centroid if point is None else np.asarray(point, dtype=float).reshape(3)
+    return Interface(name, kind, nodes, master, w, group)
+
+
+def rigid_interface(name: str, nodes: np.ndarray, coordinates: np.ndarray, point: np.ndarray | None = None) -> Interface:
+    """An RBE2 interface on ``nodes``; the master sits at ``point`` or, by default, their centroid."""
+    return _make(name, "rbe2", nodes, coordinates, point, None, "")
+
+
+def distributing_interface(
+    name: str,
+    nodes: np.ndarray,
+    coordinates: np.ndarray,
+    weights: np.ndarray | None = None,
+    point: np.ndarray | None = None,
+) -> Interface:
+    """An RBE3 interface on ``nodes`` with ``weights`` (default equal); master at ``point`` or the
+    weighted centroid."""
+    return _make(name, "rbe3", nodes, coordinates, point, weights, "")
+
+
+def node_set_interface(name: str, nodes: np.ndarray, coordinates: np.ndarray) -> Interface:
+    """A raw node-set interface: all three DOFs of every node are interface DOFs."""
+    return _make(name, "nodes", nodes, coordinates, None, None, "")
+
+
+def surface_weights(mesh: Mesh, group: str) -> tuple[np.ndarray, np.ndarray]:
+    """Tributary areas of the nodes of a surface group, m^2.
+
+    A six-node triangle is split into its four corner/mid-edge sub-triangles and each sub-triangle's
+    area is shared equally by its three nodes (corners get A/12, mid-edge nodes A/4), so every node
+    of the surface carries weight and the weights sum to the (piecewise flat) area.
+
+    Returns
+    -------
+    nodes : ndarray of int, shape (s,)
+    weights : ndarray, shape (s,)
+    """
+    if group not in mesh.facet_groups or len(mesh.facet_groups[group]) == 0:
+        raise InputError("not a surface group with faces (an RBE3 needs a surface)", mesh.source, group)
+    tri = np.asarray(mesh.facet_groups[group])
+    if tri.shape[1] == 6:
+        a, b, c, ab, bc, ca = tri.T
+        tri = np.concatenate([np.stack(t, axis=1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+    x = mesh.nodes
+    area = 0.5 * np.linalg.norm(np.cross(x[tri[:, 1]] - x[tri[:, 0]], x[tri[:, 2]] - x[tri[:, 0]]), axis=1)
+    weights = np.bincount(tri.ravel(), np.repeat(area / 3.0, 3), minlength=mesh.n_nodes)
+    nodes = np.unique(tri)
+    return nodes, weights[nodes]
+
+
+def mesh_interface(mesh: Mesh, name: str, group: str, kind: str, point: np.ndarray | None = None) -> Interface:
+    """An interface on a mesh group: RBE3 with tributary-area weights, RBE2 or a node set."""
+    if kind == "rbe3":
+        nodes, weights = surface_weights(mesh, group)
+    else:
+        nodes, weights = mesh.group_nodes(group), None
+    itf = _make(name, kind, nodes, mesh.nodes, point, weights, group)
+    return Interface(itf.name, itf.kind, itf.nodes, itf.point, itf.weights, group)
+
+
+def parse_interface(text: str, mesh: Mesh) -> Interface:
+    """``NAME:GROUP:KIND`` (KIND rbe2, rbe3 or nodes; ``NAME:GROUP`` means rbe3) as on the command line."""
+    parts = text.split(":")
+    if len(parts) == 2:
+        parts.append("rbe3")
+    if len(parts) != 3 or not all(parts):
+        raise InputError(f"expected NAME:GROUP:rbe2|rbe3|nodes, got {text!r}", "--interface", text)
+    name, group, kind = parts
+    if kind not in KINDS:
+        raise InputError(f"unknown kind {kind!r} (one of {', '.join(KINDS)})", "--interface", text)
+    return mesh_interface(mesh, name, group, kind)
+
+
+def distribution(itf: Interface, coordinates: np.ndarray) -> np.ndarray:
+    """Nodal forces of unit master loads, shape (3s, 6): column k is the slave load of master load k.
+
+    For RBE2 this is the rigid transformation's transpose (the slaves see the master load's rigid
+    equivalent); for RBE3 the weighted statically equivalent distribution of the module docstring.
+    Its transpose maps slave displacements to the master's for RBE3.
+    """
+    r = np.asarray(coordinates, dtype=float)[itf.nodes] - itf.point
+    s = itf.nodes.size
+    if itf.kind == "rbe2":
+        D = np.zeros((3 * s, 6))
+        for i in range(s):
+            D[3 * i:3 * i + 3] = np.hstack([np.eye(3), -skew(r[i])])
+        return D
+    if itf.kind != "rbe3":
+        raise ValueError("a node set has no master")
+    w = itf.weights
+    wsum = w.sum()
+    rbar = (w @ r) / wsum
+    rho = r - rbar
+    J = np.sum(w[:, None, None] * ((rho * rho).sum(axis=1)[:, None, None] * np.eye(3) - rho[:, :, None] * rho[:, None, :]),
+               axis=0)
+    eig = np.linalg.eigvalsh(J)
+    if eig[0] <= 1e-10 * max(eig[-1], 1e-300):
+        raise InputError("the nodes are collinear or coincident, so they cannot carry a moment", "interface", itf.name)
+    Jinv = np.linalg.inv(J)
+    D = np.zeros((3 * s, 6))
+    for i in range(s):
+        rt = skew(rho[i])
+        D[3 * i:3 * i + 3, :3] = w[i] * (np.eye(3) / wsum + rt @ Jinv @ skew(rbar))
+        D[3 * i:3 * i + 3, 3:] = -w[i] * rt @ Jinv
+    return D
 
 
 @dataclass(frozen=True, eq=False)
 class CoupledModel:
-    """The full model with its RBE2 interfaces eliminated: u = T q."""
+    """The full model with its interfaces eliminated: u = T q.
+
+    Attributes
+    ----------
+    T : sparse (3N, nq)
+        Full DOFs from the coupled ones.
+    K, M : sparse (nq, nq)
+        T^T K T and T^T M T.
+    interface_dofs : dict str -> ndarray of int
+        Each interface's DOFs in q, in its order (six master DOFs, or x, y, z of each node).
+    interfaces : tuple of Interface
+    """
 
     T: sp.csr_matrix
     K: sp.csr_matrix
     M: sp.csr_matrix
-    master_dofs: dict[str, np.ndarray]  # interface name -> its six DOFs in q
+    interface_dofs: dict[str, np.ndarray]
+    interfaces: tuple[Interface, ...]
+    free_dofs: np.ndarray  # full DOF of each of the first len(free_dofs) entries of q
+
+    def rigid_modes(self, coordinates: np.ndarray, origin: np.ndarray = np.zeros(3)) -> np.ndarray:
+        """The six rigid-body motions about ``origin`` in q, shape (nq, 6): translations x, y, z,
+        then rotations about x, y, z (unit, m and rad)."""
+        x = np.asarray(coordinates, dtype=float) - origin
+        u = np.zeros((x.shape[0], 3, 6))
+        for k in range(3):
+            u[:, k, k] = 1.0
+            u[:, :, 3 + k] = np.cross(np.eye(3)[k], x)
+        R = np.zeros((self.T.shape[1], 6))
+        R[:self.free_dofs.size] = u.reshape(-1, 6)[self.free_dofs]
+        for itf in self.interfaces:
+            if itf.kind == "nodes":
+                continue
+            m = self.interface_dofs[itf.name]
+            p = itf.point - origin
+            for k in range(3):
+                R[m[k], k] = 1.0
+                R[m[:3], 3 + k] = np.cross(np.eye(3)[k], p)
+                R[m[3 + k], 3 + k] = 1.0
+        return R
+
+    def support(self, coordinates: np.ndarray) -> np.ndarray:
+        """A statically determinate (3-2-1) support in q, on nodes that kept all three DOFs."""
+        from .inertia_relief import statically_determinate_support
+
+        n_free = self.free_dofs.size
+        node = self.free_dofs // 3
+        whole = np.flatnonzero(np.bincount(node, minlength=coordinates.shape[0]) == 3)
+        local = statically_determinate_support(np.asarray(coordinates)[whole])
+        full = 3 * whole[local // 3] + local % 3
+        return np.searchsorted(self.free_dofs[:n_free], full)
+
+    @property
+    def all_interface_dofs(self) -> np.ndarray:
+        """Every interface DOF in q, interface by interface."""
+        if not self.interface_dofs:
+            return np.zeros(0, dtype=np.int64)
+        return np.concatenate(list(self.interface_dofs.values()))
 
 
-def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: list[RigidInterface]) -> CoupledModel:
-    """Eliminate the slave DOFs of rigid interfaces; the master DOFs are appended to the free ones.
+def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: list[Interface]) -> CoupledModel:
+    """Eliminate the interfaces' dependent DOFs; master DOFs are appended after the node DOFs.
 
     Parameters
     ----------
@@ -56,34 +262,73 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
     coordinates : ndarray (N, 3)
         Node coordinates, m.
     interfaces
-        Non-overlapping RBE2 interfaces.
+        Interfaces that share no node.
     """
     n_nodes = coordinates.shape[0]
+    names = [itf.name for itf in interfaces]
+    if len(set(names)) != len(names):
+        dup = next(n for n in names if names.count(n) > 1)
+        raise InputError("two interfaces have this name", "interface", dup)
     owner = np.full(n_nodes, -1)
     for k, itf in enumerate(interfaces):
-        if np.any(owner[itf.nodes] >= 0):
-            other = interfaces[int(owner[itf.nodes][owner[itf.nodes] >= 0][0])].name
+        if itf.nodes[-1] >= n_nodes:
+            raise InputError(f"node {itf.nodes[-1]} is not in the mesh ({n_nodes} nodes)", "interface", itf.name)
+        taken = owner[itf.nodes] >= 0
+        if np.any(taken):
+            other = interfaces[int(owner[itf.nodes][taken][0])].name
             raise InputError(f"shares nodes with interface {other}", "interface", itf.name)
         owner[itf.nodes] = k
-    free_nodes = np.flatnonzero(owner < 0)
-    n_free = 3 * free_nodes.size
-    rows, cols, vals = [], [], []
-    free_dofs = (3 * free_nodes[:, None] + np.arange(3)).ravel()
-    rows.append(free_dofs)
-    cols.append(np.arange(n_free))
-    vals.append(np.ones(n_free))
-    master_dofs = {}
+    # which full DOFs stay independent: all but RBE2 slaves and the six dependent DOFs of each RBE3
+    independent = np.ones(3 * n_nodes, dtype=bool)
+    dependent: dict[int, np.ndarray] = {}
+    distributions: dict[int, np.ndarray] = {}
     for k, itf in enumerate(interfaces):
-        m0 = n_free + 6 * k
-        master_dofs[itf.name] = np.arange(m0, m0 + 6)
-        for s in itf.nodes:
-            block = np.hstack([np.eye(3), -skew(coordinates[s] - itf.point)])  # u_s = [I, -r~] q_m
-            r_idx, c_idx = np.nonzero(block)
-            rows.append(3 * s + r_idx)
-            cols.append(m0 + c_idx)
-            vals.append(block[r_idx, c_idx])
+        slave_dofs = (3 * itf.nodes[:, None] + np.arange(3)).ravel()
+        if itf.kind == "rbe2":
+            independent[slave_dofs] = False
+        elif itf.kind == "rbe3":
+            D = distribution(itf, coordinates)
+            _, R, piv = sla.qr(D.T, mode="economic", pivoting=True)
+            if abs(R[5, 5]) < 1e-8 * abs(R[0, 0]):
+                raise InputError("the nodes cannot define a master motion (degenerate set)", "interface", itf.name)
+            dependent[k] = piv[:6]
+            distributions[k] = D
+            independent[slave_dofs[piv[:6]]] = False
+    q_of = np.full(3 * n_nodes, -1)
+    q_of[independent] = np.arange(int(independent.sum()))
+    n_q = int(independent.sum())
+    rows, cols, vals = [np.flatnonzero(independent)], [np.arange(n_q)], [np.ones(n_q)]
+    interface_dofs: dict[str, np.ndarray] = {}
+    next_master = n_q
+    for k, itf in enumerate(interfaces):
+        slave_dofs = (3 * itf.nodes[:, None] + np.arange(3)).ravel()
+        if itf.kind == "nodes":
+            interface_dofs[itf.name] = q_of[slave_dofs]
+            continue
+        master = np.arange(next_master, next_master + 6)
+        next_master += 6
+        interface_dofs[itf.name] = master
+        if itf.kind == "rbe2":
+            for i, s in enumerate(itf.nodes):
+                block = np.hstack([np.eye(3), -skew(coordinates[s] - itf.point)])  # u_s = [I, -r~] q_m
+                r_idx, c_idx = np.nonzero(block)
+                rows.append(3 * s + r_idx)
+                cols.append(master[c_idx])
+                vals.append(block[r_idx, c_idx])
+        else:
+            # u_m = W u_s with W = D^T; W_d u_d + W_o u_o = u_m  ->  u_d = W_d^-1 (u_m - W_o u_o)
+            W = distributions[k].T
+            d = dependent[k]
+            o = np.setdiff1d(np.arange(W.shape[1]), d)
+            Wd_inv = np.linalg.inv(W[:, d])
+            to_master = Wd_inv
+            to_others = -Wd_inv @ W[:, o]
+            for j, dof in enumerate(slave_dofs[d]):
+                rows += [np.full(6, dof), np.full(o.size, dof)]
+                cols += [master, q_of[slave_dofs[o]]]
+                vals += [to_master[j], to_others[j]]
     T = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(3 * n_nodes, n_free + 6 * len(interfaces)))
+                      shape=(3 * n_nodes, next_master))
     Kc = (T.T @ sp.csr_matrix(K) @ T).tocsr()
     Mc = (T.T @ sp.csr_matrix(M) @ T).tocsr()
-    return CoupledModel(T, Kc, Mc, master_dofs)
+    return CoupledModel(T, Kc, Mc, interface_dofs, tuple(interfaces), np.flatnonzero(independent))

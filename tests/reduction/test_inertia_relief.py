@@ -6,7 +6,9 @@ import pytest
 from fe.mass_properties import rigid_body_modes
 from fe.solvers import Constraints, free_modes, solve_static
 from fe.solvers.constraints import dofs_of
-from reduction.inertia_relief import inertia_relief_modes, modal_residual_flexibility, statically_determinate_support
+from reduction.inertia_relief import (
+    inertia_relief_modes, modal_residual_flexibility, statically_determinate_support, unit_loads,
+)
 
 
 @pytest.fixture(scope="module")
@@ -16,7 +18,7 @@ def rigid(cylinder_model):
 
 def test_attachment_modes_do_not_depend_on_the_support(cylinder_model, rigid):
     K, M, nodes = cylinder_model.K, cylinder_model.M, cylinder_model.mesh.nodes
-    load = dofs_of(cylinder_model.mesh.node_groups["end_top"][:3])
+    load = unit_loads(K.shape[0], dofs_of(cylinder_model.mesh.node_groups["end_top"][:3]))
     one = inertia_relief_modes(K, M, load, rigid, statically_determinate_support(nodes))
     # the same rule applied to every 7th node picks other nodes: map its DOFs back
     subset = np.arange(1, len(nodes), 7)
@@ -33,7 +35,7 @@ def test_basis_reproduces_a_balanced_static_load_and_the_frequencies(cylinder_mo
     K, M, nodes = cylinder_model.K, cylinder_model.M, cylinder_model.mesh.nodes
     top = cylinder_model.mesh.node_groups["end_top"]
     interface = dofs_of(top)
-    basis = modal_residual_flexibility(K, M, interface, 12, rigid_body_modes(nodes), nodes)
+    basis = modal_residual_flexibility(K, M, interface, 12, rigid_body_modes(nodes), statically_determinate_support(nodes))
     assert basis.n_rigid == 6
     full = free_modes(K, M, 12, rigid_modes=rigid_body_modes(nodes))
     ratio = basis.frequencies_hz[:12] / full.frequencies_hz

@@ -21,7 +21,7 @@ def coupled(cylinder_model):
 def test_master_rotation_moves_the_slaves_rigidly(cylinder_model, coupled):
     model, ends = coupled
     q = np.zeros(model.T.shape[1])
-    top = model.master_dofs["end_top"]
+    top = model.interface_dofs["end_top"]
     q[top[3:]] = [0.0, 1e-3, 0.0]  # rotation about y through the face centroid
     u = (model.T @ q).reshape(-1, 3)
     nodes = ends[1].nodes
@@ -35,17 +35,17 @@ def test_coupling_keeps_mass_and_six_rigid_modes(cylinder_model, coupled):
     mass = mass_properties(cylinder_model.mesh, STEEL).mass
     q = np.zeros(model.T.shape[1])
     q[0::3][: (model.T.shape[1] - 12) // 3] = 1.0
-    for name in model.master_dofs:
-        q[model.master_dofs[name][0]] = 1.0
+    for name in model.interface_dofs:
+        q[model.interface_dofs[name][0]] = 1.0
     assert np.allclose(model.T @ q, np.tile([1.0, 0, 0], cylinder_model.mesh.n_nodes))
     assert q @ (model.M @ q) == pytest.approx(mass, rel=1e-12)
     modes = free_modes(model.K, model.M, 6)
     assert modes.n_rigid == 6
 
 
-def test_craig_bampton_on_master_dofs_matches_the_coupled_model(coupled):
+def test_craig_bampton_on_interface_dofs_matches_the_coupled_model(coupled):
     model, _ = coupled
-    interface = np.concatenate(list(model.master_dofs.values()))
+    interface = np.concatenate(list(model.interface_dofs.values()))
     basis = craig_bampton(model.K, model.M, interface, 30)
     full = free_modes(model.K, model.M, 10)
     ratio = basis.frequencies_hz[:10] / full.frequencies_hz
@@ -61,3 +61,96 @@ def test_overlapping_or_empty_interfaces_are_errors(cylinder_model):
         couple(cylinder_model.K, cylinder_model.M, mesh.nodes, [a, b])
     with pytest.raises(InputError, match="has no nodes"):
         rigid_interface("c", np.array([], dtype=int), mesh.nodes)
+
+
+# --- RBE3 (distributing) and node-set interfaces -------------------------------------------------
+
+from fe.mass_properties import rigid_body_modes  # noqa: E402
+from reduction.interfaces import distribution, mesh_interface, node_set_interface, parse_interface, surface_weights  # noqa: E402
+
+
+def test_surface_weights_sum_to_the_face_area(cylinder_model):
+    nodes, w = surface_weights(cylinder_model.mesh, "end_top")
+    # flat sub-triangles through the mid-edge nodes: the circle becomes a polygon of 2 x 16 sides
+    polygon = 0.5 * 32 * 0.1**2 * np.sin(2 * np.pi / 32)
+    assert w.sum() == pytest.approx(polygon, rel=2e-3)
+    assert np.all(w > 0) and nodes.size == cylinder_model.mesh.node_groups["end_top"].size
+
+
+def test_rbe3_distribution_is_statically_equivalent_and_reads_rigid_motion(cylinder_model, rng):
+    mesh = cylinder_model.mesh
+    itf = mesh_interface(mesh, "top", "end_top", "rbe3", point=np.array([0.03, 1.1, -0.02]))  # off the face
+    D = distribution(itf, mesh.nodes)
+    r = mesh.nodes[itf.nodes] - itf.point
+    for k in range(6):
+        f = D[:, k].reshape(-1, 3)
+        expected = np.eye(6)[k]
+        assert np.allclose(np.r_[f.sum(axis=0), np.cross(r, f).sum(axis=0)], expected, atol=1e-12)
+    a, theta = rng.normal(size=3), rng.normal(size=3)
+    u = a + np.cross(theta, r)  # a rigid motion, described at the master point
+    assert np.allclose(D.T @ u.ravel(), np.r_[a, theta], atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def rbe3_model(cylinder_model):
+    mesh = cylinder_model.mesh
+    ends = [mesh_interface(mesh, g, g, "rbe3") for g in ("end_bottom", "end_top")]
+    return couple(cylinder_model.K, cylinder_model.M, mesh.nodes, ends)
+
+
+def test_rbe3_adds_no_stiffness_and_keeps_the_mass(cylinder_model, rbe3_model):
+    mesh = cylinder_model.mesh
+    R = rbe3_model.rigid_modes(mesh.nodes)
+    U = (rbe3_model.T @ R).reshape(mesh.n_nodes, 3, 6)
+    for k in range(3):
+        assert np.allclose(U[:, :, k], np.eye(3)[k], atol=1e-12)
+        assert np.allclose(U[:, :, 3 + k], np.cross(np.eye(3)[k], mesh.nodes), atol=1e-12)
+    mass = mass_properties(mesh, STEEL).mass
+    assert R[:, 0] @ (rbe3_model.M @ R[:, 0]) == pytest.approx(mass, rel=1e-12)
+    # u -> q is one-to-one (masters follow the slaves), so the free-free spectrum is the full one
+    coupled = free_modes(rbe3_model.K, rbe3_model.M, 8, rigid_modes=R)
+    full = free_modes(cylinder_model.K, cylinder_model.M, 8, rigid_modes=rigid_body_modes(mesh.nodes))
+    assert np.allclose(coupled.frequencies_hz, full.frequencies_hz, rtol=1e-9)
+
+
+def test_craig_bampton_on_rbe3_masters_converges_to_the_free_body(cylinder_model, rbe3_model):
+    basis = craig_bampton(rbe3_model.K, rbe3_model.M, rbe3_model.all_interface_dofs, 30)
+    full = free_modes(cylinder_model.K, cylinder_model.M, 10, rigid_modes=rigid_body_modes(cylinder_model.mesh.nodes))
+    ratio = basis.frequencies_hz[:10] / full.frequencies_hz
+    assert np.all(ratio >= 1 - 1e-9) and np.all(ratio - 1 < 5e-3), ratio - 1
+
+
+def test_node_set_interface_dofs_are_the_nodes_dofs(cylinder_model):
+    mesh = cylinder_model.mesh
+    ring = node_set_interface("ring", mesh.node_groups["end_top"][:20], mesh.nodes)
+    rbe2 = rigid_interface("bottom", mesh.node_groups["end_bottom"], mesh.nodes)
+    model = couple(cylinder_model.K, cylinder_model.M, mesh.nodes, [ring, rbe2])
+    dofs = model.interface_dofs["ring"]
+    assert dofs.size == 60
+    q = np.zeros(model.T.shape[1])
+    q[dofs] = np.arange(60.0)
+    u = (model.T @ q).reshape(-1, 3)
+    assert np.array_equal(u[ring.nodes].ravel(), np.arange(60.0))
+
+
+def test_interface_input_errors(cylinder_model):
+    mesh = cylinder_model.mesh
+    with pytest.raises(InputError, match="no group named 'nowhere'"):
+        parse_interface("j:nowhere:rbe2", mesh)
+    with pytest.raises(InputError, match="unknown kind 'rbe4'"):
+        parse_interface("j:end_top:rbe4", mesh)
+    with pytest.raises(InputError, match="expected NAME:GROUP"):
+        parse_interface("j", mesh)
+    line = mesh.node_groups["end_top"][:1]
+    with pytest.raises(InputError, match="collinear"):
+        couple(cylinder_model.K, cylinder_model.M, mesh.nodes, [distributing_one_node(mesh, line)])
+    a = mesh_interface(mesh, "same", "end_top", "rbe3")
+    b = mesh_interface(mesh, "same", "end_bottom", "rbe2")
+    with pytest.raises(InputError, match="two interfaces have this name"):
+        couple(cylinder_model.K, cylinder_model.M, mesh.nodes, [a, b])
+
+
+def distributing_one_node(mesh, nodes):
+    from reduction.interfaces import distributing_interface
+
+    return distributing_interface("single", nodes, mesh.nodes)
