@@ -62,6 +62,21 @@ class FrequencyCheck:
             "pass": self.passed,
         }
 
+    @classmethod
+    def from_json(cls, data: dict, threshold_pct: float = DEFAULT_THRESHOLD_PCT) -> "FrequencyCheck":
+        pairs = tuple(ModePair(float(m["fe_hz"]), float(m["reduced_hz"]), float(m["error_pct"]), float(m["mac"]),
+                               m.get("label")) for m in data["modes"])
+        return cls(pairs, threshold_pct)
+
+    def table(self) -> str:
+        """The check as a text table (mode, full FE Hz, reduced Hz, error %, MAC, label)."""
+        lines = [f"{'mode':>4}  {'full FE Hz':>11}  {'reduced Hz':>11}  {'error %':>8}  {'MAC':>6}  label"]
+        for k, p in enumerate(self.pairs, start=1):
+            lines.append(f"{k:>4}  {p.fe_hz:>11.3f}  {p.reduced_hz:>11.3f}  {p.error_pct:>8.3f}  {p.mac:>6.4f}  {p.label or ''}")
+        verdict = "pass" if self.passed else "FAIL"
+        lines.append(f"largest error {self.max_error_pct:.3f} % against a threshold of {self.threshold_pct:g} %: {verdict}")
+        return "\n".join(lines)
+
 
 def frequency_check(
     fe_frequencies_hz: np.ndarray,
@@ -69,6 +84,7 @@ def frequency_check(
     basis: ReducedBasis,
     M: sp.spmatrix,
     threshold_pct: float = DEFAULT_THRESHOLD_PCT,
+    labels: list[str] | None = None,
 ) -> FrequencyCheck:
     """Pair the full FE elastic modes with the reduced basis's elastic modes and compare frequencies.
 
@@ -82,6 +98,8 @@ def frequency_check(
         The reduced basis (vectors in the full DOFs).
     M : sparse (n, n)
         Mass matrix of the full model.
+    labels
+        A label per full mode (:func:`reduction.labels.mode_labels`).
     """
     reduced = basis.vectors[:, basis.n_rigid:]
     f_red = basis.frequencies_hz
@@ -92,5 +110,6 @@ def frequency_check(
         group = np.flatnonzero(np.abs(f_red - f_red[j]) <= DEGENERATE * f_red[j])
         captured = float(mac[i, group].sum())  # the reduced modes are M-orthonormal: MACs add up
         error = 100.0 * (f_red[j] - fe_frequencies_hz[i]) / fe_frequencies_hz[i]
-        pairs.append(ModePair(float(fe_frequencies_hz[i]), float(f_red[j]), float(error), min(captured, 1.0)))
+        label = None if labels is None else labels[i]
+        pairs.append(ModePair(float(fe_frequencies_hz[i]), float(f_red[j]), float(error), min(captured, 1.0), label))
     return FrequencyCheck(tuple(pairs), threshold_pct)

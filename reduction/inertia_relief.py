@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from fe.solvers import Constraints, free_modes, solve_static
+from fe.solvers import factorize, free_modes
 
 from .basis import ReducedBasis, orthogonalise
 
@@ -40,6 +40,53 @@ def unit_loads(n: int, dofs: np.ndarray) -> np.ndarray:
     return F
 
 
+class InertiaRelief:
+    """Static responses of a free body: one factorisation of K on a 3-2-1 support, many solves.
+
+    ``solve(F)`` balances each load by the rigid-body inertia it causes, solves on the support and
+    removes the rigid part, u = (I - R R^T M) K_support^-1 (I - M R R^T) F.
+
+    Parameters
+    ----------
+    rigid_modes : ndarray (n, 6)
+        M-orthonormal rigid-body modes.
+    support
+        Six DOFs of a statically determinate support (:func:`statically_determinate_support`).
+    """
+
+    def __init__(self, K: sp.spmatrix, M: sp.spmatrix, rigid_modes: np.ndarray, support: np.ndarray,
+                 solver: str | None = None) -> None:
+        n = K.shape[0]
+        self.M = M
+        self.R = np.asarray(rigid_modes)
+        self.free = np.setdiff1d(np.arange(n), np.asarray(support))
+        K = sp.csr_matrix(K)
+        self.factor = factorize(K[self.free][:, self.free], spd=True, solver=solver)
+
+    def balance(self, F: np.ndarray) -> np.ndarray:
+        """The load minus the rigid-body inertia forces it causes."""
+        return F - self.M @ (self.R @ (self.R.T @ F))
+
+    def solve(self, F, chunk: int = 128) -> np.ndarray:
+        """Elastic static response (n, k) or (n,) to loads F (N), rigid part removed (m).
+
+        Columns are solved ``chunk`` at a time, so the temporaries stay a few (n, chunk) blocks."""
+        if F.ndim == 1:
+            return self.solve(F.reshape(-1, 1) if not sp.issparse(F) else F, chunk)[:, 0]
+        U = np.empty(F.shape)
+        for start in range(0, F.shape[1], chunk):
+            block = F[:, start:start + chunk]
+            block = block.toarray() if sp.issparse(block) else np.asarray(block, dtype=float)
+            F_bal = self.balance(block)
+            u = np.zeros_like(F_bal)
+            u[self.free] = self.factor.solve(F_bal[self.free])
+            U[:, start:start + chunk] = u - self.R @ (self.R.T @ (self.M @ u))
+        return U
+
+    def close(self) -> None:
+        self.factor.free()
+
+
 def inertia_relief_modes(
     K: sp.spmatrix,
     M: sp.spmatrix,
@@ -59,12 +106,11 @@ def inertia_relief_modes(
     support
         Six DOFs of a statically determinate support (:func:`statically_determinate_support`).
     """
-    n = K.shape[0]
-    R = np.asarray(rigid_modes)
-    F = np.asarray(loads, dtype=float).reshape(n, -1)
-    F_bal = F - M @ (R @ (R.T @ F))
-    U = solve_static(K, F_bal, Constraints(n).fix(np.asarray(support)), solver=solver).u
-    return U - R @ (R.T @ (M @ U))
+    relief = InertiaRelief(K, M, rigid_modes, support, solver)
+    try:
+        return relief.solve(loads)
+    finally:
+        relief.close()
 
 
 def modal_residual_flexibility(

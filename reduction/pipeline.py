@@ -1,0 +1,299 @@
+"""From an assembled FE model to a reduced, checked body: the one verb ``reduce_model``.
+
+Steps: interfaces (wheelset defaults: RBE3 journals and tread-ring node sets) -> coupled model
+u = T q -> one inertia-relief factorisation -> basis (Craig-Bampton or modal + residual
+flexibility, plus tread-harmonic attachment modes) -> frequency check against the full model (paired
+by MAC, labelled) -> static checks -> stress modes -> spin terms -> three-body wheelset parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from fe.assembly import FEModel, Materials, lumped_mass
+from fe.mass_properties import mass_properties
+from fe.mesh import Mesh
+from fe.progress import step
+from fe.solvers import free_modes
+from wheelflex.errors import InputError
+
+from .basis import ReducedBasis, orthogonalise
+from .check import DEFAULT_THRESHOLD_PCT, FrequencyCheck, frequency_check
+from .craig_bampton import craig_bampton
+from .inertia_relief import InertiaRelief, unit_loads
+from .interfaces import CoupledModel, Interface, couple, distributing_interface, mesh_interface, parse_interface
+from .labels import mode_labels, node_blocks
+from .rotating import RotatingTerms, rotating_terms
+from .static_checks import StaticPair, WheelsetFlexibility, static_check, wheelset_flexibility
+from .stress_modes import block_surface_nodes, stress_modes
+from .tread import TreadRing, harmonic_loads, point_load, tread_ring
+
+METHODS = ("cb", "irm")
+#: wheelset groups written by ``wheelflex mesh`` that the default interfaces use
+JOURNALS = ("journal_left", "journal_right")
+TREAD_RINGS = ("tread_ring_left", "tread_ring_right")
+
+
+@dataclass(frozen=True)
+class ReductionOptions:
+    """What to reduce to.
+
+    method : 'cb' (Craig-Bampton) or 'irm' (free modes + inertia-relief attachment modes).
+    n_modes : fixed-interface (cb) or free-free (irm) normal modes; fmax_hz instead keeps all below it.
+    interfaces : extra ``NAME:GROUP:KIND`` interfaces; default_interfaces adds the wheelset ones.
+    tread_harmonics : harmonic tread loads up to this order (the tread rings are then loaded by
+        harmonics instead of being node-set interfaces); None for none.
+    stress_groups : node groups or volume blocks (a block means its surface) for stress modes;
+        None means the axle's surface if there is an axle block.
+    check_modes : full free-free modes to check against (0: no check); default n_modes.
+    damping_ratio, rayleigh : modal damping (one ratio for all modes, or Rayleigh alpha, beta).
+    """
+
+    method: str = "irm"
+    n_modes: int | None = 30
+    fmax_hz: float | None = None
+    interfaces: tuple[str, ...] = ()
+    default_interfaces: bool = True
+    tread_harmonics: int | None = None
+    stress_groups: tuple[str, ...] | None = None
+    check_modes: int | None = None
+    threshold_pct: float = DEFAULT_THRESHOLD_PCT
+    damping_ratio: float = 0.0
+    rayleigh: tuple[float, float] | None = None
+    rotating: bool = True
+    solver: str | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class ReducedBody:
+    """A reduced, checked flexible body (the content of the flexible-body file).
+
+    Shapes are given at the points the multibody model needs: interface DOFs (master DOFs or the
+    x, y, z of node-set nodes), tread-ring nodes and stress nodes; m vectors, rigid ones first.
+    """
+
+    source: str
+    method: str
+    n_dofs: int
+    mass: float
+    centre_of_mass: np.ndarray
+    inertia: np.ndarray  # (3, 3) about the centre of mass, kg m^2
+    eigenvalues: np.ndarray  # (m,), rad^2/s^2
+    n_rigid: int
+    labels: tuple[str, ...]
+    damping_ratios: np.ndarray  # (m - n_rigid,)
+    dropped: int
+    dependence_tolerance: float
+    interfaces: tuple[Interface, ...]
+    interface_shapes: dict[str, np.ndarray]  # name -> (interface DOFs, m)
+    rings: tuple[TreadRing, ...]
+    ring_shapes: dict[str, np.ndarray]  # name -> (3 r, m)
+    stress_nodes: np.ndarray
+    stress_coordinates: np.ndarray
+    stress_modes: np.ndarray  # (k, 6, m) Pa per modal unit
+    centrifugal_stress: np.ndarray | None  # (k, 6) Pa per (rad/s)^2
+    rotating: RotatingTerms | None
+    check: FrequencyCheck | None
+    static: tuple[StaticPair, ...]
+    flexibility: WheelsetFlexibility | None
+    load_labels: tuple[str, ...] = field(default=())
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return np.sqrt(np.abs(self.eigenvalues[self.n_rigid:])) / (2 * np.pi)
+
+
+def default_interfaces(mesh: Mesh, tread_harmonics: int | None) -> list[Interface]:
+    """RBE3 on the journals and, unless harmonics stand for them, node sets on the tread rings."""
+    out = []
+    if all(g in mesh.facet_groups for g in JOURNALS):
+        out += [mesh_interface(mesh, g, g, "rbe3") for g in JOURNALS]
+    if tread_harmonics is None and all(g in mesh.node_groups for g in TREAD_RINGS):
+        out += [mesh_interface(mesh, g, g, "nodes") for g in TREAD_RINGS]
+    return out
+
+
+def _rows(T: sp.csr_matrix, nodes: np.ndarray) -> sp.csr_matrix:
+    return T[(3 * np.asarray(nodes)[:, None] + np.arange(3)).ravel()]
+
+
+def _stress_nodes(mesh: Mesh, groups: tuple[str, ...] | None) -> tuple[np.ndarray, tuple[str, ...] | None]:
+    if groups is None:
+        groups = ("axle",) if "axle" in mesh.block_names else ()
+    nodes, blocks = [], []
+    for g in groups:
+        if g in mesh.block_names:
+            nodes.append(block_surface_nodes(mesh, g))
+            blocks.append(g)
+        else:
+            nodes.append(mesh.group_nodes(g))
+    if not nodes:
+        return np.zeros(0, dtype=np.int64), None
+    # a block's surface is averaged over that block only; plain groups over every element around them
+    return np.unique(np.concatenate(nodes)), (tuple(blocks) if len(blocks) == len(groups) else None)
+
+
+def _free_modes_to(K, M, R, n_modes: int | None, fmax_hz: float | None, solver, progress):
+    """Free-free modes: n_modes of them, or every one below fmax_hz (asking for more until covered)."""
+    if fmax_hz is None:
+        return free_modes(K, M, n_modes, solver=solver, rigid_modes=R, progress=progress)
+    n = 20
+    while True:
+        modes = free_modes(K, M, n, solver=solver, rigid_modes=R, progress=progress)
+        if modes.frequencies_hz[-1] > fmax_hz or n >= 400:
+            return modes
+        n *= 2
+
+
+def reduce_model(
+    fem: FEModel, materials: Materials, options: ReductionOptions = ReductionOptions(), progress: bool = False
+) -> ReducedBody:
+    """Reduce an assembled free body to a checked :class:`ReducedBody`."""
+    mesh = fem.mesh
+    if options.method not in METHODS:
+        raise InputError(f"unknown method {options.method!r} (one of {', '.join(METHODS)})", "--method")
+    if options.fmax_hz is None and (options.n_modes is None or options.n_modes < 1):
+        raise InputError("give a positive number of modes or a maximum frequency", "--modes")
+    if options.fmax_hz is not None and not options.fmax_hz > 0:
+        raise InputError(f"must be positive, got {options.fmax_hz}", "--fmax")
+    interfaces = default_interfaces(mesh, options.tread_harmonics) if options.default_interfaces else []
+    interfaces += [parse_interface(text, mesh) for text in options.interfaces]
+    if options.method == "cb" and not interfaces:
+        raise InputError("Craig-Bampton needs at least one interface (--interface NAME:GROUP:KIND)", "--interface")
+    rings = [tread_ring(mesh, g) for g in TREAD_RINGS if g in mesh.node_groups]
+    harmonic, load_labels = None, []
+    if options.tread_harmonics is not None:
+        if not rings:
+            raise InputError("the mesh has no tread rings (tread_ring_left/right) to load", mesh.source, "--tread-harmonics")
+        parts = [harmonic_loads(r, mesh.n_nodes, options.tread_harmonics) for r in rings]
+        harmonic = sp.hstack([p[0] for p in parts]).tocsc()
+        load_labels = [lab for p in parts for lab in p[1]]
+    props = mass_properties(mesh, materials)
+    solver = options.solver
+
+    with step(f"coupling {len(interfaces)} interfaces", progress):
+        model = couple(fem.K, fem.M, mesh.nodes, interfaces)
+        R = model.rigid_modes(mesh.nodes, props.centre_of_mass)
+        R = R @ np.linalg.inv(np.linalg.cholesky(R.T @ (model.M @ R)).T)  # M-orthonormal
+        n_interface = model.all_interface_dofs.size
+        if n_interface >= model.K.shape[0] // 2:
+            raise InputError(f"{n_interface} interface DOFs for a model of {model.K.shape[0]}", "--interface")
+    Tt = model.T.T.tocsr()
+    with step("factorising the supported stiffness (inertia relief)", progress):
+        relief = InertiaRelief(model.K, model.M, R, model.support(mesh.nodes), solver)
+    try:
+        extra_loads = None if harmonic is None else Tt @ harmonic
+        fe_modes = None
+        if options.method == "irm":
+            with step("free-free modes", progress):
+                fe_modes = _free_modes_to(model.K, model.M, R, options.n_modes, options.fmax_hz, solver, progress)
+            keep = fe_modes.frequencies_hz <= options.fmax_hz if options.fmax_hz else slice(None)
+            with step(f"inertia-relief attachment modes ({n_interface} interface DOFs)", progress):
+                F = unit_loads(model.K.shape[0], model.all_interface_dofs)
+                if extra_loads is not None:
+                    F = np.hstack([F, extra_loads.toarray()])
+                attach = relief.solve(F)
+            basis = orthogonalise(np.hstack([R, fe_modes.shapes[:, keep], attach]), model.K, model.M,
+                                  "modal-residual-flexibility", expected_rigid=6)
+        else:
+            n_fixed = options.n_modes
+            if options.fmax_hz is not None:
+                n_fixed = max(options.n_modes or 0, 20)
+            extra = None if extra_loads is None else relief.solve(extra_loads)
+            with step(f"Craig-Bampton ({n_interface} interface DOFs, {n_fixed} fixed-interface modes)", progress):
+                basis = craig_bampton(model.K, model.M, model.all_interface_dofs, n_fixed, solver,
+                                      progress=progress, extra_vectors=extra)
+        n_check = options.n_modes if options.check_modes is None else options.check_modes
+        check = None
+        labels = _labels(mesh, materials, model, basis)
+        if n_check:
+            if fe_modes is None or fe_modes.shapes.shape[1] < n_check:
+                with step(f"full free-free modes for the check ({n_check})", progress):
+                    fe_modes = free_modes(model.K, model.M, n_check, solver=solver, rigid_modes=R, progress=progress)
+            fe_labels = _labels(mesh, materials, model, None, fe_modes.shapes[:, :n_check], fe_modes.frequencies_hz[:n_check])
+            check = frequency_check(fe_modes.frequencies_hz[:n_check], fe_modes.shapes[:, :n_check], basis, model.M,
+                                    options.threshold_pct, fe_labels)
+        with step("static checks", progress):
+            static = _static_checks(basis, relief, model, mesh, rings)
+        stress_nodes, stress_blocks = _stress_nodes(mesh, options.stress_groups)
+        rot, centrifugal_stress = None, None
+        S = np.zeros((0, 6, basis.n_vectors))
+        if stress_nodes.size:
+            with step(f"stress modes at {stress_nodes.size} nodes", progress):
+                S = _stress_modes(mesh, materials, model.T, basis.vectors, stress_nodes, stress_blocks)
+        if options.rotating:
+            with step("spin terms (gyroscopic, softening, centrifugal, stiffening)", progress):
+                rot = rotating_terms(mesh, materials, fem.scalar_mass, model.T, basis.vectors[:, basis.n_rigid:],
+                                     relief, progress)
+                if stress_nodes.size:
+                    centrifugal_stress = _stress_modes(mesh, materials, model.T, rot.centrifugal_displacement[:, None],
+                                                       stress_nodes, stress_blocks)[:, :, 0]
+        flexibility = None
+        if len(rings) == 2:
+            with step("three-body wheelset parameters", progress):
+                readers = [distributing_interface(r.name, r.nodes, mesh.nodes, r.arc) for r in rings]
+                flexibility = wheelset_flexibility(relief, model.T, mesh.nodes, readers[0], readers[1])
+    finally:
+        relief.close()
+    omega = np.sqrt(np.abs(basis.eigenvalues[basis.n_rigid:]))
+    if options.rayleigh is not None:
+        alpha, beta = options.rayleigh
+        damping = alpha / (2 * omega) + beta * omega / 2
+    else:
+        damping = np.full(omega.size, float(options.damping_ratio))
+    return ReducedBody(
+        source=mesh.source, method=basis.method, n_dofs=mesh.n_dofs, mass=props.mass,
+        centre_of_mass=props.centre_of_mass, inertia=props.inertia_about(props.centre_of_mass),
+        eigenvalues=basis.eigenvalues, n_rigid=basis.n_rigid, labels=tuple(labels), damping_ratios=damping,
+        dropped=basis.dropped, dependence_tolerance=basis.dependence_tolerance, interfaces=tuple(interfaces),
+        interface_shapes={itf.name: basis.vectors[model.interface_dofs[itf.name]] for itf in interfaces},
+        rings=tuple(rings), ring_shapes={r.name: _rows(model.T, r.nodes) @ basis.vectors for r in rings},
+        stress_nodes=stress_nodes, stress_coordinates=mesh.nodes[stress_nodes], stress_modes=S,
+        centrifugal_stress=centrifugal_stress, rotating=rot, check=check, static=tuple(static),
+        flexibility=flexibility, load_labels=tuple(load_labels),
+    )
+
+
+def _stress_modes(mesh, materials, T, vectors, nodes, blocks) -> np.ndarray:
+    """Stress modes of coupled-DOF vectors: only the rows of T the elements around the nodes use."""
+    wanted = np.zeros(mesh.n_nodes, dtype=bool)
+    wanted[nodes] = True
+    near_nodes = np.unique(mesh.cells[wanted[mesh.cells].any(axis=1)])
+    U = np.zeros((mesh.n_dofs, vectors.shape[1]))
+    rows = (3 * near_nodes[:, None] + np.arange(3)).ravel()
+    U[rows] = T[rows] @ vectors
+    return stress_modes(mesh, materials, U, nodes, blocks)
+
+
+def _labels(mesh, materials, model: CoupledModel, basis: ReducedBasis | None, shapes=None, freqs=None) -> list[str]:
+    """Mode labels from the shapes at the corner nodes (enough to see the kinematics)."""
+    corners = np.unique(mesh.cells[:, :4])
+    mass = lumped_mass(mesh, materials)[0::3][corners]
+    T = _rows(model.T, corners)
+    if basis is not None:
+        return mode_labels(mesh.nodes[corners], node_blocks(mesh)[corners], mesh.block_names, T @ basis.vectors,
+                           basis.frequencies_hz, mass, basis.n_rigid)
+    return mode_labels(mesh.nodes[corners], node_blocks(mesh)[corners], mesh.block_names, T @ shapes, freqs, mass, 0)
+
+
+def _static_checks(basis, relief, model: CoupledModel, mesh: Mesh, rings: list[TreadRing]) -> list[StaticPair]:
+    """Every master DOF under its own unit load, and a radial load between two ring nodes per ring."""
+    nq = model.K.shape[0]
+    names, dofs = [], []
+    for itf in model.interfaces:
+        if itf.kind != "nodes":
+            names += [f"{itf.name} {c}" for c in ("ux", "uy", "uz", "rx", "ry", "rz")]
+            dofs.append(model.interface_dofs[itf.name])
+    F = unit_loads(nq, np.concatenate(dofs)) if dofs else np.zeros((nq, 0))
+    Tt = model.T.T.tocsr()
+    for r in rings:
+        between = 0.5 * (r.theta[0] + r.theta[1])
+        f = Tt @ point_load(r, mesh.n_nodes, between, "radial")
+        F = np.hstack([F, f[:, None]])
+        names.append(f"{r.name} radial between nodes")
+    if F.shape[1] == 0:
+        return []
+    return static_check(basis, relief, F, F, names)

@@ -1,0 +1,86 @@
+"""Spin about y, projected on a reduced basis (``../shared/design/theory-notes.md`` section 1).
+
+With the elastic basis Phi (mass-normalised, full DOFs u = Phi q) and X the reference positions:
+
+- G = Phi^T (M_s (x) e~) Phi, skew: 2 Omega G q' is the Coriolis term;
+- C = Phi^T (M_s (x) (I - e e^T)) Phi, symmetric: -Omega^2 C q is spin softening;
+- L = Phi^T (M_s (x) (I - e e^T)) X: Omega^2 L is the centrifugal load on the undeformed body;
+- H = Phi^T (M_s (x) e~) X: -Omega' H is the Euler (spin acceleration) load;
+- K_sigma = Phi^T K_geo(sigma_0) Phi with sigma_0 the quasi-static centrifugal stress at unit
+  Omega^2 (a free-body static solve with inertia relief): +Omega^2 K_sigma q is stress stiffening;
+- the centrifugal stress itself at the stress nodes, per unit Omega^2.
+
+Everything is computed on the coupled DOFs (u = T q of :mod:`reduction.interfaces`), so the full
+mode shapes are never formed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from fe.assembly import Materials
+from fe.mesh import Mesh
+from fe.rotating import centrifugal_load, geometric_stiffness, gyroscopic_operator, spin_softening_operator
+from fe.stress import gauss_point_stresses
+
+from .inertia_relief import InertiaRelief
+
+SPIN_AXIS = np.array([0.0, 1.0, 0.0])
+
+
+@dataclass(frozen=True, eq=False)
+class RotatingTerms:
+    """Spin terms of the elastic coordinates (m elastic vectors).
+
+    Attributes
+    ----------
+    gyroscopic : ndarray (m, m)
+        G, kg (per unit modal mass: dimensionless for mass-normalised modes).
+    softening : ndarray (m, m)
+        C.
+    centrifugal_load : ndarray (m,)
+        L, per unit Omega^2 (N s^2 per modal unit).
+    euler_load : ndarray (m,)
+        H, per unit Omega'.
+    geometric_stiffness : ndarray (m, m)
+        K_sigma per unit Omega^2.
+    centrifugal_displacement : ndarray (nq,)
+        The quasi-static elastic displacement per unit Omega^2 in the coupled DOFs, m s^2.
+    """
+
+    gyroscopic: np.ndarray
+    softening: np.ndarray
+    centrifugal_load: np.ndarray
+    euler_load: np.ndarray
+    geometric_stiffness: np.ndarray
+    centrifugal_displacement: np.ndarray
+
+
+def rotating_terms(
+    mesh: Mesh,
+    materials: Materials,
+    scalar_mass: sp.spmatrix,
+    T: sp.spmatrix,
+    elastic: np.ndarray,
+    relief: InertiaRelief,
+    progress: bool = False,
+) -> RotatingTerms:
+    """Project the spin terms on the elastic vectors ``elastic`` (nq, m) of the coupled DOFs."""
+    X = mesh.nodes.ravel()
+    Tt = sp.csr_matrix(T).T.tocsr()
+    TV = T @ elastic  # (3N, m): formed once, column blocks are cheap next to the solve
+    gyro = gyroscopic_operator(scalar_mass, SPIN_AXIS)
+    soft = spin_softening_operator(scalar_mass, SPIN_AXIS)
+    G = TV.T @ (gyro @ TV)
+    C = TV.T @ (soft @ TV)
+    L = TV.T @ (soft @ X)
+    H = TV.T @ (gyro @ X)
+    f_c = centrifugal_load(scalar_mass, mesh.nodes, 1.0, SPIN_AXIS)
+    u0_q = relief.solve(Tt @ f_c)
+    sigma0, _ = gauss_point_stresses(mesh, T @ u0_q, materials)
+    K_geo = geometric_stiffness(mesh, sigma0, progress=progress)
+    Ks = TV.T @ (K_geo @ TV)
+    return RotatingTerms(0.5 * (G - G.T), 0.5 * (C + C.T), L, H, 0.5 * (Ks + Ks.T), u0_q)

@@ -1,0 +1,104 @@
+"""Stress modes: the stress field of every basis vector at chosen nodes.
+
+With u = Phi q the stress at a node is sigma = S q, S = (six components x basis vectors). Each
+column is computed like :func:`fe.stress.nodal_stresses` (Tet10 Gauss-point stresses, extrapolated
+to the corners through the linear field they define, mid-edge values the mean of their corners,
+averaged over the elements around the node), but only over the elements that touch the chosen
+nodes and for all vectors at once.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fe.assembly import Materials, element_materials
+from fe.geometry import element_geometry
+from fe.mesh import Mesh
+from wheelflex.errors import InputError
+
+#: the corner triangles of a tetrahedron
+_TET_FACES = np.array([[0, 1, 2], [0, 1, 3], [1, 2, 3], [0, 2, 3]])
+
+
+def block_surface_nodes(mesh: Mesh, block: str) -> np.ndarray:
+    """Nodes on the boundary of one volume block (its outer surface and its fits with other blocks)."""
+    if block not in mesh.block_names:
+        raise InputError(f"no volume block {block!r} (blocks: {', '.join(mesh.block_names)})", mesh.source, block)
+    cells = mesh.cells[mesh.cell_blocks == mesh.block_names.index(block)]
+    faces = np.sort(cells[:, :4][:, _TET_FACES].reshape(-1, 3), axis=1)
+    _, inverse, counts = np.unique(faces, axis=0, return_inverse=True, return_counts=True)
+    on_boundary = (counts[inverse.ravel()] == 1).reshape(-1, 4)
+    cell_idx, face_idx = np.nonzero(on_boundary)
+    corners = _TET_FACES[face_idx]  # (f, 3) local corner indices
+    nodes = [np.take_along_axis(cells[cell_idx], corners, axis=1).ravel()]
+    for k, (a, b) in enumerate(mesh.element.edges):
+        on_face = np.isin(corners, a).any(axis=1) & np.isin(corners, b).any(axis=1)
+        nodes.append(cells[cell_idx[on_face], 4 + k])
+    return np.unique(np.concatenate(nodes))
+
+
+def stress_modes(
+    mesh: Mesh,
+    materials: Materials,
+    vectors: np.ndarray,
+    nodes: np.ndarray,
+    blocks: tuple[str, ...] | None = None,
+    chunk: int = 1024,
+) -> np.ndarray:
+    """Nodal stresses of every basis vector, shape (len(nodes), 6, m), Pa per unit coordinate.
+
+    Parameters
+    ----------
+    vectors : ndarray (3N, m)
+        Full-field basis vectors (m per unit modal coordinate).
+    nodes : ndarray of int
+        Where to recover stresses.
+    blocks
+        Average only over elements of these volume blocks (stress jumps across materials);
+        default every element around a node.
+    """
+    nodes = np.asarray(nodes, dtype=np.int64)
+    E, nu, _ = element_materials(mesh, materials)
+    wanted = np.zeros(mesh.n_nodes, dtype=bool)
+    wanted[nodes] = True
+    near = wanted[mesh.cells].any(axis=1)
+    if blocks is not None:
+        ids = [mesh.block_names.index(b) for b in blocks]
+        near &= np.isin(mesh.cell_blocks, ids)
+    elements = np.flatnonzero(near)
+    rule = mesh.element.stiffness_rule
+    L = np.column_stack([1.0 - rule.points.sum(axis=1), rule.points])
+    extrapolate = None if L.shape[0] == 1 else np.linalg.inv(L)  # Gauss values -> corner values
+    edges = np.array(mesh.element.edges) if mesh.element.n_nodes == 10 else None
+    m = vectors.shape[1]
+    position = np.full(mesh.n_nodes, -1)
+    position[nodes] = np.arange(nodes.size)
+    total = np.zeros((nodes.size, 6, m))
+    count = np.zeros(nodes.size)
+    lam_all = E * nu / ((1 + nu) * (1 - 2 * nu))
+    mu_all = E / (2 * (1 + nu))
+    U = np.asarray(vectors).reshape(mesh.n_nodes, 3, m)
+    for start in range(0, elements.size, chunk):
+        el = elements[start:start + chunk]
+        _, grad = element_geometry(mesh, el, rule.points)  # (e, q, n, 3)
+        H = np.einsum("eqnj,enim->eqijm", grad, U[mesh.cells[el]], optimize=True)
+        lam = lam_all[el][:, None, None]
+        mu = mu_all[el][:, None, None]
+        vol = H[:, :, 0, 0] + H[:, :, 1, 1] + H[:, :, 2, 2]
+        gp = np.empty(H.shape[:2] + (6, m))
+        for k in range(3):
+            gp[:, :, k] = lam * vol + 2 * mu * H[:, :, k, k]
+        for k, (i, j) in enumerate(((1, 2), (0, 2), (0, 1))):
+            gp[:, :, 3 + k] = mu * (H[:, :, i, j] + H[:, :, j, i])
+        corner = np.repeat(gp, 4, axis=1) if extrapolate is None else np.einsum("cq,eqkm->eckm", extrapolate, gp)
+        if edges is not None:
+            nodal = np.concatenate([corner, 0.5 * (corner[:, edges[:, 0]] + corner[:, edges[:, 1]])], axis=1)
+        else:
+            nodal = corner
+        pos = position[mesh.cells[el]]  # (e, n)
+        hit = pos >= 0
+        np.add.at(total, pos[hit], nodal[hit])
+        np.add.at(count, pos[hit], 1.0)
+    if np.any(count == 0):
+        raise InputError("a stress node has no element of the chosen blocks around it", mesh.source, "stress nodes")
+    return total / count[:, None, None]
