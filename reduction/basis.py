@@ -40,6 +40,9 @@ class ReducedBasis:
         Input vectors dropped as linearly dependent.
     dependence_tolerance : float
         The tolerance that decided it.
+    retained_hz : ndarray or None
+        Frequencies of the normal modes the basis was built from (fixed-interface modes for
+        Craig-Bampton, free-free modes for modal + residual flexibility), Hz.
     """
 
     vectors: np.ndarray
@@ -48,6 +51,7 @@ class ReducedBasis:
     method: str
     dropped: int = 0
     dependence_tolerance: float = DEPENDENCE_TOLERANCE
+    retained_hz: np.ndarray | None = None
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -66,6 +70,7 @@ def orthogonalise(
     method: str,
     dependence_tolerance: float = DEPENDENCE_TOLERANCE,
     expected_rigid: int | None = None,
+    retained_hz: np.ndarray | None = None,
 ) -> ReducedBasis:
     """Orthogonalise a Ritz basis on K and M (reduced eigenproblem), dropping dependent vectors.
 
@@ -98,4 +103,4 @@ def orthogonalise(
     if expected_rigid is not None and n_rigid != expected_rigid:
         raise SolverError(f"the reduced basis has {n_rigid} rigid-body modes instead of {expected_rigid}")
     vals[:n_rigid] = 0.0
-    return ReducedBasis(vectors, vals, n_rigid, method, int((~keep).sum()), dependence_tolerance)
+    return ReducedBasis(vectors, vals, n_rigid, method, int((~keep).sum()), dependence_tolerance, retained_hz)

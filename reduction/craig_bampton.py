@@ -47,6 +47,7 @@ def craig_bampton(
     expected_rigid: int | None = 6,
     progress: bool = False,
     extra_vectors: np.ndarray | None = None,
+    fmax_hz: float | None = None,
 ) -> ReducedBasis:
     """Craig-Bampton basis of ``n_modes`` fixed-interface modes plus the interface constraint modes,
     orthogonalised (rigid-body vectors first, exact).
@@ -58,7 +59,10 @@ def craig_bampton(
     interface_dofs : ndarray of int
         DOFs kept as interface DOFs (in the full numbering).
     n_modes
-        Fixed-interface normal modes to include.
+        Fixed-interface normal modes to include (at least this many when ``fmax_hz`` is given).
+    fmax_hz
+        If given, every fixed-interface mode up to this frequency is included (more are asked
+        for, doubling, until the highest one computed lies above it).
     expected_rigid
         Rigid-body modes the basis must show (6 for a free body; None: no check).
     extra_vectors : ndarray (n, k), optional
@@ -80,6 +84,12 @@ def craig_bampton(
             "the interface does not hold the body (the interior stiffness is singular); "
             "it needs at least three non-collinear nodes with all their DOFs", "craig_bampton", "interface_dofs",
         ) from None
-    fixed = constrained_modes(K, M, n_modes, Constraints(n).fix(boundary), solver=solver, progress=progress)
-    parts = [Psi, fixed.shapes] + ([] if extra_vectors is None else [np.asarray(extra_vectors)])
-    return orthogonalise(np.hstack(parts), K, M, "craig-bampton", expected_rigid=expected_rigid)
+    held = Constraints(n).fix(boundary)
+    fixed = constrained_modes(K, M, n_modes, held, solver=solver, progress=progress)
+    while fmax_hz is not None and fixed.frequencies_hz[-1] <= fmax_hz and 2 * n_modes + boundary.size < n // 2:
+        n_modes *= 2
+        fixed = constrained_modes(K, M, n_modes, held, solver=solver, progress=progress)
+    keep = slice(None) if fmax_hz is None else fixed.frequencies_hz <= fmax_hz
+    parts = [Psi, fixed.shapes[:, keep]] + ([] if extra_vectors is None else [np.asarray(extra_vectors)])
+    return orthogonalise(np.hstack(parts), K, M, "craig-bampton", expected_rigid=expected_rigid,
+                         retained_hz=fixed.frequencies_hz[keep])

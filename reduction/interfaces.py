@@ -120,6 +120,7 @@ def surface_weights(mesh: Mesh, group: str) -> tuple[np.ndarray, np.ndarray]:
     nodes : ndarray of int, shape (s,)
     weights : ndarray, shape (s,)
     """
+    mesh.group_nodes(group)  # an unknown or empty group is named as such
     if group not in mesh.facet_groups or len(mesh.facet_groups[group]) == 0:
         raise InputError("not a surface group with faces (an RBE3 needs a surface)", mesh.source, group)
     tri = np.asarray(mesh.facet_groups[group])

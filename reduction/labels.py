@@ -5,9 +5,10 @@ cylindrical component (radial, circumferential, axial) and by circumferential ha
 angle about y. The harmonics are fitted slice by slice along y (and per block), so that the left
 and right wheels turning against each other still count as n = 0 rather than cancelling. Then
 
-- n = 0, circumferential: torsion;  axial: umbrella if the wheels carry it, else axial;
+- n = 0, circumferential: torsion;  axial: umbrella if the wheels carry it with their rims moving
+  axially against their hubs, else axial;
   radial: radial (breathing);
-- n = 1 with the axle carrying a real share: bending, numbered by frequency (a degenerate pair
+- n = 1 with the axle carrying a real share, or the wheels rocking rigidly on it: bending, numbered by frequency (a degenerate pair
   shares its number), with the plane it bends in (yz = vertical, xy = horizontal) when clear;
   n = 1 with a disc or gear carrying it: disc swing / gear swing; on a wheel: wheel nodal diameter 1;
 - n >= 2: nodal diameter n of the part that carries it (wheel, disc, gear).
@@ -23,6 +24,8 @@ from fe.mesh import Mesh
 N_HARMONICS = 8
 #: share of a mode's energy the axle must carry for an n = 1 mode to be called bending
 AXLE_SHARE_FOR_BENDING = 0.2
+#: energy share of a rigid fit above which the wheels count as moving rigidly (axle modes)
+WHEELS_RIGID = 0.6
 #: frequencies within this relative distance with different planes are one bending pair
 PAIR_TOLERANCE = 0.03
 
@@ -102,6 +105,59 @@ def harmonic_energy(
     return energy / np.where(total > 0, total, 1.0), [_kind(b) for b in block_names]
 
 
+def rigid_share(
+    coordinates: np.ndarray, blocks: np.ndarray, n_blocks: int, shapes: np.ndarray, nodal_mass: np.ndarray
+) -> np.ndarray:
+    """Share of each block's kinetic energy that a rigid motion of the block explains, (m, blocks).
+
+    A wheel that rocks as a whole on a bending axle scores near 1; a wheel whose web flexes
+    (a nodal-diameter or umbrella mode) scores low."""
+    x = np.asarray(coordinates, dtype=float)
+    U = shapes.reshape(x.shape[0], 3, -1)
+    out = np.zeros((shapes.shape[1], n_blocks))
+    for b in range(n_blocks):
+        idx = np.flatnonzero(blocks == b)
+        if idx.size < 4:
+            continue
+        w = nodal_mass[idx]
+        r = x[idx] - (w @ x[idx]) / w.sum()
+        A = np.zeros((idx.size, 3, 6))
+        for k in range(3):
+            A[:, k, k] = 1.0
+            A[:, :, 3 + k] = np.cross(np.eye(3)[k], r)
+        A = A.reshape(-1, 6)
+        W = np.repeat(w, 3)
+        u = U[idx].reshape(-1, U.shape[2])
+        G = A.T @ (W[:, None] * A)
+        c = np.linalg.solve(G, A.T @ (W[:, None] * u))
+        total = np.einsum("i,im,im->m", W, u, u)
+        out[:, b] = np.einsum("km,kl,lm->m", c, G, c) / np.where(total > 0, total, 1.0)
+    return out
+
+
+def web_flexing(
+    coordinates: np.ndarray, blocks: np.ndarray, wheel_blocks: list[int], shape: np.ndarray, nodal_mass: np.ndarray
+) -> bool:
+    """Do the wheel rims move axially against their hubs (an umbrella mode), rather than with them?
+
+    Compares the mass-weighted mean axial displacement of the outer and inner halves (by radius)
+    of each wheel; the heaviest-moving wheel decides."""
+    x = np.asarray(coordinates, dtype=float)
+    uy = shape.reshape(-1, 3)[:, 1]
+    best, flexing = 0.0, False
+    for b in wheel_blocks:
+        idx = np.flatnonzero(blocks == b)
+        r = np.hypot(x[idx, 0], x[idx, 2])
+        w = nodal_mass[idx]
+        outer = r > np.median(r)
+        rim = float(w[outer] @ uy[idx][outer] / w[outer].sum())
+        hub = float(w[~outer] @ uy[idx][~outer] / w[~outer].sum())
+        size = max(abs(rim), abs(hub))
+        if size > best:
+            best, flexing = size, abs(rim - hub) > 0.5 * size
+    return flexing
+
+
 def _plane(shape: np.ndarray, nodal_mass: np.ndarray) -> str:
     """'yz' (vertical) or 'xy' (horizontal) for a bending shape that clearly bends in one plane."""
     U = shape.reshape(-1, 3)
@@ -136,8 +192,14 @@ def mode_labels(
     kind_names = sorted(set(kinds))
     by_kind = np.stack([energy[:, [b for b, k in enumerate(kinds) if k == name]].sum(axis=1) for name in kind_names],
                        axis=1)  # (m, kinds, 3, n)
+    rigid = rigid_share(coordinates, blocks, len(block_names), elastic, nodal_mass)
+    block_energy = energy.sum(axis=(2, 3))  # (m, blocks)
+    wheel_blocks = [b for b, k in enumerate(kinds) if k == "wheel"]
     bending_count, last_bending = 0, None
     for j in range(elastic.shape[1]):
+        # how rigidly the wheels move, weighted by the energy they carry
+        we = block_energy[j, wheel_blocks]
+        wheels_rigid = float(we @ rigid[j, wheel_blocks] / we.sum()) if wheel_blocks and we.sum() > 0 else 1.0
         per_n = by_kind[j].sum(axis=(0, 1))
         n = int(np.argmax(per_n))
         share = by_kind[j][:, :, n].sum(axis=1)  # per kind
@@ -149,10 +211,12 @@ def mode_labels(
             if comp == 1:
                 label = "torsion"
             elif comp == 2:
-                label = "umbrella" if carrier == "wheel" else "axial"
+                umbrella = carrier == "wheel" and web_flexing(coordinates, blocks, wheel_blocks, elastic[:, j], nodal_mass)
+                label = "umbrella" if umbrella else "axial"
             else:
                 label = "radial"
-        elif n == 1 and (axle_share >= AXLE_SHARE_FOR_BENDING or carrier == "axle"):
+        elif n == 1 and (axle_share >= AXLE_SHARE_FOR_BENDING or carrier == "axle"
+                         or (carrier == "wheel" and wheels_rigid >= WHEELS_RIGID)):
             plane = _plane(elastic[:, j], nodal_mass)
             pair = (last_bending is not None and abs(f - last_bending[0]) <= PAIR_TOLERANCE * last_bending[0]
                     and (plane != last_bending[1] or not plane) and not last_bending[2])

@@ -35,6 +35,12 @@ METHODS = ("cb", "irm")
 #: wheelset groups written by ``wheelflex mesh`` that the default interfaces use
 JOURNALS = ("journal_left", "journal_right")
 TREAD_RINGS = ("tread_ring_left", "tread_ring_right")
+#: Craig-Bampton keeps fixed-interface modes up to this multiple of the frequency range asked for.
+#: The usual 1.5-2 is not enough for a wheelset whose tread rings are held: that clamps the rims,
+#: and the clamped-web modes the free nodal-diameter and umbrella modes are built from lie at about
+#: 3.5 times the free frequencies (standard wheelset: free n = 2 at 372 Hz, clamped 1305-1930 Hz;
+#: with modes to 2 x 500 Hz the 500 Hz check showed 0.64 %, with modes to 4 x 500 Hz 0.11 %).
+CB_FMAX_FACTOR = 4.0
 
 
 @dataclass(frozen=True)
@@ -140,7 +146,7 @@ def _free_modes_to(K, M, R, n_modes: int | None, fmax_hz: float | None, solver, 
     """Free-free modes: n_modes of them, or every one below fmax_hz (asking for more until covered)."""
     if fmax_hz is None:
         return free_modes(K, M, n_modes, solver=solver, rigid_modes=R, progress=progress)
-    n = 20
+    n = max(n_modes or 0, 20)
     while True:
         modes = free_modes(K, M, n, solver=solver, rigid_modes=R, progress=progress)
         if modes.frequencies_hz[-1] > fmax_hz or n >= 400:
@@ -197,22 +203,33 @@ def reduce_model(
                     F = np.hstack([F, extra_loads.toarray()])
                 attach = relief.solve(F)
             basis = orthogonalise(np.hstack([R, fe_modes.shapes[:, keep], attach]), model.K, model.M,
-                                  "modal-residual-flexibility", expected_rigid=6)
+                                  "modal-residual-flexibility", expected_rigid=6,
+                                  retained_hz=fe_modes.frequencies_hz[keep])
+            f_valid = float(basis.retained_hz[-1]) * (1 + 1e-9)
         else:
-            n_fixed = options.n_modes
-            if options.fmax_hz is not None:
-                n_fixed = max(options.n_modes or 0, 20)
+            n_fixed = options.n_modes or 20
+            fmax_fixed = None if options.fmax_hz is None else CB_FMAX_FACTOR * options.fmax_hz
             extra = None if extra_loads is None else relief.solve(extra_loads)
-            with step(f"Craig-Bampton ({n_interface} interface DOFs, {n_fixed} fixed-interface modes)", progress):
+            with step(f"Craig-Bampton ({n_interface} interface DOFs, "
+                      f"{'modes to ' + format(fmax_fixed, 'g') + ' Hz' if fmax_fixed else str(n_fixed) + ' modes'})", progress):
                 basis = craig_bampton(model.K, model.M, model.all_interface_dofs, n_fixed, solver,
-                                      progress=progress, extra_vectors=extra)
-        n_check = options.n_modes if options.check_modes is None else options.check_modes
+                                      progress=progress, extra_vectors=extra, fmax_hz=fmax_fixed)
+            f_valid = options.fmax_hz or float(basis.retained_hz[-1]) / CB_FMAX_FACTOR
         check = None
         labels = _labels(mesh, materials, model, basis)
-        if n_check:
-            if fe_modes is None or fe_modes.shapes.shape[1] < n_check:
-                with step(f"full free-free modes for the check ({n_check})", progress):
-                    fe_modes = free_modes(model.K, model.M, n_check, solver=solver, rigid_modes=R, progress=progress)
+        if options.check_modes != 0:
+            # the full model's modes the body claims to represent: all below f_valid (or a given count)
+            have = fe_modes is not None and (fe_modes.frequencies_hz[-1] > f_valid if options.check_modes is None
+                                             else fe_modes.shapes.shape[1] >= options.check_modes)
+            if not have:
+                with step("full free-free modes for the check", progress):
+                    if options.check_modes is None:
+                        fe_modes = _free_modes_to(model.K, model.M, R, None, f_valid, solver, progress)
+                    else:
+                        fe_modes = free_modes(model.K, model.M, options.check_modes, solver=solver, rigid_modes=R,
+                                              progress=progress)
+            n_check = (int(np.sum(fe_modes.frequencies_hz <= f_valid)) if options.check_modes is None
+                       else options.check_modes)
             fe_labels = _labels(mesh, materials, model, None, fe_modes.shapes[:, :n_check], fe_modes.frequencies_hz[:n_check])
             check = frequency_check(fe_modes.frequencies_hz[:n_check], fe_modes.shapes[:, :n_check], basis, model.M,
                                     options.threshold_pct, fe_labels)

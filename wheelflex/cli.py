@@ -162,6 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .mesh_command import add_mesh_command
 
     add_mesh_command(sub)
+    from .reduce_command import add_reduce_commands
+
+    add_reduce_commands(sub)
     return parser
 
 

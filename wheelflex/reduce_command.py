@@ -1,0 +1,160 @@
+"""``wheelflex reduce`` (a mesh or wheelset to a reduced, checked body) and ``wheelflex check``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from .errors import InputError
+
+
+def add_reduce_commands(sub: argparse._SubParsersAction) -> None:
+    from .mesh_command import add_source_arguments
+
+    p = sub.add_parser(
+        "reduce",
+        help="reduce a mesh or wheelset to a checked flexible body (Craig-Bampton or modal + residual flexibility)",
+        description="Reduce a free body: interfaces (wheelsets: RBE3 journals and tread-ring nodes by default), "
+        "a basis, the frequency check against the full FE model, static checks, stress modes, spin terms and, "
+        "for wheelsets, the three-body static-flexibility parameters.",
+    )
+    p.add_argument("mesh", nargs="?", help="volume mesh (.msh, .vtu, .inp, ...); or use --preset/--spec/--cad")
+    add_source_arguments(p, spec_positional=False)
+    p.add_argument("--method", choices=("cb", "irm"), default="irm",
+                   help="cb: Craig-Bampton; irm: free-free modes + inertia-relief attachment modes (default)")
+    p.add_argument("--modes", type=int, default=None, help="normal modes to keep (default 30)")
+    p.add_argument("--fmax", type=float, help="keep every mode below this frequency, Hz (cb: fixed-interface modes to 4x)")
+    p.add_argument("--interface", action="append", default=[], metavar="NAME:GROUP:rbe2|rbe3|nodes",
+                   help="an interface on a mesh group (repeatable); added to the wheelset defaults")
+    p.add_argument("--no-default-interfaces", action="store_true",
+                   help="do not add the wheelset interfaces (journal_left/right RBE3, tread_ring_left/right nodes)")
+    p.add_argument("--tread-harmonics", type=int, metavar="N",
+                   help="load the tread rings with cos/sin n theta patterns, n = 0..N, instead of node-set interfaces")
+    p.add_argument("--stress-groups", nargs="+", metavar="G", help="node groups or volume blocks for stress modes (default: the axle surface)")
+    p.add_argument("--material", action="append", default=[], metavar="[BLOCK=]E,NU,RHO",
+                   help="material of all blocks or one block (SI); default the wheelset's, else steel")
+    damping = p.add_mutually_exclusive_group()
+    damping.add_argument("--damping", type=float, default=0.0, metavar="ZETA", help="modal damping ratio of every mode")
+    damping.add_argument("--rayleigh", metavar="ALPHA,BETA", help="Rayleigh damping C = alpha M + beta K")
+    p.add_argument("--check-modes", type=int, help="full free-free modes to check against (default: all in the valid range; 0: none)")
+    p.add_argument("--threshold", type=float, default=5.0, metavar="PCT", help="largest frequency error allowed, %% (default 5)")
+    p.add_argument("--no-rotating", action="store_true", help="skip the spin terms (saves one assembly)")
+    p.add_argument("--solver", choices=("pardiso", "superlu"), help="sparse direct solver (default: fastest available)")
+    p.add_argument("-o", "--output", required=True, metavar="BODY.npz", help="reduced body to write")
+    p.add_argument("--json", metavar="CHECK.json", help="write the frequency check as JSON")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    p.add_argument("--progress", action="store_true", help="show progress even when stderr is not a terminal")
+    p.set_defaults(run=run_reduce)
+
+    c = sub.add_parser("check", help="print a reduced body's frequency check; exit 1 if it fails",
+                       description="The frequency table of a reduced body (full FE against reduced, paired by MAC).")
+    c.add_argument("body", help="reduced body (.npz from wheelflex reduce)")
+    c.add_argument("--threshold", type=float, help="largest frequency error allowed, %% (default: the one it was reduced with)")
+    c.add_argument("--json", metavar="OUT", help="write the check as JSON")
+    c.set_defaults(run=run_check)
+
+
+def _rayleigh(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        alpha, beta = (float(v) for v in text.split(","))
+    except ValueError:
+        raise InputError(f"expected ALPHA,BETA, got {text!r}", "--rayleigh") from None
+    if alpha < 0 or beta < 0:
+        raise InputError("alpha and beta must not be negative", "--rayleigh", text)
+    return alpha, beta
+
+
+def run_reduce(args: argparse.Namespace) -> int:
+    from fe.assembly import assemble
+    from fe.mesh import read_mesh
+    from fe.progress import step
+    from reduction.pipeline import ReductionOptions, reduce_model
+
+    from .cli import _materials
+
+    show = (args.progress or sys.stderr.isatty()) and not args.quiet
+    if not args.output.endswith(".npz"):
+        raise InputError("the body is written as .npz until the HDF5 flexible-body file exists", "-o", args.output)
+    if args.modes is not None and args.modes < 1:
+        raise InputError(f"must be at least 1, got {args.modes}", "--modes")
+    if args.check_modes is not None and args.check_modes < 0:
+        raise InputError(f"must not be negative, got {args.check_modes}", "--check-modes")
+    if not 0 <= args.damping < 1:
+        raise InputError(f"must be in [0, 1), got {args.damping}", "--damping")
+    if not args.threshold > 0:
+        raise InputError(f"must be positive, got {args.threshold}", "--threshold")
+    options = ReductionOptions(
+        method=args.method, n_modes=args.modes if args.modes or args.fmax else 30, fmax_hz=args.fmax,
+        interfaces=tuple(args.interface), default_interfaces=not args.no_default_interfaces,
+        tread_harmonics=args.tread_harmonics, stress_groups=tuple(args.stress_groups) if args.stress_groups else None,
+        check_modes=args.check_modes, threshold_pct=args.threshold, damping_ratio=args.damping,
+        rayleigh=_rayleigh(args.rayleigh), rotating=not args.no_rotating, solver=args.solver,
+    )
+    wheelset = args.preset or args.spec or args.cad
+    known = None
+    if wheelset and args.mesh:
+        raise InputError("give a mesh file or a wheelset (--preset, --spec, --cad), not both", "wheelflex reduce", args.mesh)
+    if wheelset:
+        from .mesh_command import wheelset_mesh
+
+        mesh, known, *_ = wheelset_mesh(args, show)
+    elif args.mesh:
+        with step(f"reading {args.mesh}", show):
+            mesh = read_mesh(args.mesh)
+    else:
+        raise InputError("give a mesh file or a wheelset (--preset, --spec, --cad)", "wheelflex reduce", "mesh")
+    materials = _materials(args.material, mesh.block_names, known)
+    with step(f"assembling {mesh.n_dofs} DOFs", show):
+        fem = assemble(mesh, materials, progress=show)
+    body = reduce_model(fem, materials, options, progress=show)
+    from reduction.npz import save_body
+
+    save_body(body, args.output)
+    if args.json and body.check is not None:
+        from .io import write_json
+
+        write_json(args.json, body.check.to_json())
+    print(f"body      {args.output} from {mesh.source}")
+    print(f"model     {mesh.n_dofs} DOFs, mass {body.mass:.6g} kg; basis {body.method}, "
+          f"{body.eigenvalues.size} vectors ({body.n_rigid} rigid), {body.dropped} dependent dropped")
+    for itf in body.interfaces:
+        print(f"interface {itf.name}: {itf.kind} on {itf.group or 'nodes'} ({itf.nodes.size} nodes, {itf.n_dofs} DOFs)")
+    if body.load_labels:
+        print(f"tread     {len(body.load_labels)} harmonic load patterns")
+    print()
+    if body.check is not None:
+        print(body.check.table())
+    if body.static:
+        worst = max(body.static, key=lambda s: abs(s.error_pct))
+        print(f"static    {len(body.static)} deflections, largest error {worst.error_pct:+.3f} % ({worst.name})")
+    if body.flexibility is not None:
+        print(body.flexibility.summary())
+    if body.stress_nodes.size:
+        print(f"stress    modes at {body.stress_nodes.size} nodes")
+    return 0
+
+
+def run_check(args: argparse.Namespace) -> int:
+    from reduction.check import FrequencyCheck
+    from reduction.npz import load_body
+
+    if not os.path.exists(args.body):
+        raise InputError("no such file", args.body)
+    body = load_body(args.body)
+    if body.check is None:
+        raise InputError("the body was reduced without a frequency check (--check-modes 0)", args.body, "check")
+    check = body.check
+    if args.threshold is not None:
+        if not args.threshold > 0:
+            raise InputError(f"must be positive, got {args.threshold}", "--threshold")
+        check = FrequencyCheck(check.pairs, args.threshold)
+    print(f"body      {args.body}: {body.method}, {body.eigenvalues.size} vectors, from {body.source}")
+    print(check.table())
+    if args.json:
+        from .io import write_json
+
+        write_json(args.json, check.to_json())
+    return 0 if check.passed else 1
