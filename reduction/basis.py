@@ -63,6 +63,23 @@ class ReducedBasis:
         return int(self.vectors.shape[1])
 
 
+def _projected(A: sp.spmatrix, Q: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """Q^T A Q, column block by column block, so only (n, chunk) temporaries are made."""
+    out = np.empty((Q.shape[1], Q.shape[1]))
+    for start in range(0, Q.shape[1], chunk):
+        out[:, start:start + chunk] = Q.T @ (A @ Q[:, start:start + chunk])
+    return 0.5 * (out + out.T)
+
+
+def _right_multiply_in_place(X: np.ndarray, G: np.ndarray, rows: int = 65536) -> np.ndarray:
+    """X[:, :k] = X @ G (G of shape (m, k), k <= m), row block by row block, without a second (n, m) array."""
+    k = G.shape[1]
+    for start in range(0, X.shape[0], rows):
+        block = X[start:start + rows]
+        block[:, :k] = block @ G
+    return X[:, :k]
+
+
 def orthogonalise(
     Phi: np.ndarray,
     K: sp.spmatrix,
@@ -71,6 +88,7 @@ def orthogonalise(
     dependence_tolerance: float = DEPENDENCE_TOLERANCE,
     expected_rigid: int | None = None,
     retained_hz: np.ndarray | None = None,
+    overwrite: bool = False,
 ) -> ReducedBasis:
     """Orthogonalise a Ritz basis on K and M (reduced eigenproblem), dropping dependent vectors.
 
@@ -83,18 +101,20 @@ def orthogonalise(
     expected_rigid
         If given, the number of rigid-body vectors the basis must contain (6 for a free body);
         another count is an error.
+    overwrite
+        Build the result in Phi's memory (Phi is destroyed); a large basis then needs one
+        (n, m) array instead of several.
     """
-    MPhi = M @ Phi
-    gram = Phi.T @ MPhi
+    Phi = np.array(Phi, dtype=float, order="C", copy=not overwrite)
+    gram = _projected(M, Phi)
     scale = 1.0 / np.sqrt(np.diag(gram))
     gram_n = gram * scale[:, None] * scale[None, :]
     g_vals, g_vecs = np.linalg.eigh(0.5 * (gram_n + gram_n.T))
     keep = g_vals > dependence_tolerance * g_vals.max()
     # an M-orthonormal basis of the span first (well conditioned), then the reduced eigenproblem
-    Q = (Phi * scale) @ (g_vecs[:, keep] / np.sqrt(g_vals[keep]))
-    Kq = Q.T @ (K @ Q)
-    vals, vecs = sla.eigh(0.5 * (Kq + Kq.T))
-    vectors = Q @ vecs
+    Q = _right_multiply_in_place(Phi, scale[:, None] * (g_vecs[:, keep] / np.sqrt(g_vals[keep])))
+    vals, vecs = sla.eigh(_projected(K, Q))
+    vectors = _right_multiply_in_place(Q, vecs)
     # the same rigid-mode threshold as the full-model eigen solves (a fraction of K/M's scale)
     rigid = np.abs(vals) < rigid_threshold(K, M, RIGID_TOLERANCE)
     n_rigid = int(rigid.sum())

@@ -23,11 +23,15 @@ DEFAULT_THRESHOLD_PCT = 5.0
 DEGENERATE = 5e-3
 
 
-def mac_matrix(A: np.ndarray, B: np.ndarray, M: sp.spmatrix) -> np.ndarray:
-    """MAC of every column of A against every column of B, shape (a, b)."""
-    MB = M @ B
-    cross = A.T @ MB
-    return cross**2 / (np.einsum("ij,ij->j", A, M @ A)[:, None] * np.einsum("ij,ij->j", B, MB)[None, :])
+def mac_matrix(A: np.ndarray, B: np.ndarray, M: sp.spmatrix, chunk: int = 256) -> np.ndarray:
+    """MAC of every column of A against every column of B, shape (a, b).
+
+    Only M A is formed whole; B (often the larger, a reduced basis) is taken a column block at a time."""
+    MA = M @ A
+    cross = MA.T @ B
+    b_norm = np.concatenate([np.einsum("ij,ij->j", B[:, k:k + chunk], M @ B[:, k:k + chunk])
+                             for k in range(0, B.shape[1], chunk)]) if B.shape[1] else np.zeros(0)
+    return cross**2 / (np.einsum("ij,ij->j", A, MA)[:, None] * b_norm[None, :])
 
 
 @dataclass(frozen=True)

@@ -91,5 +91,8 @@ def craig_bampton(
         fixed = constrained_modes(K, M, n_modes, held, solver=solver, progress=progress)
     keep = slice(None) if fmax_hz is None else fixed.frequencies_hz <= fmax_hz
     parts = [Psi, fixed.shapes[:, keep]] + ([] if extra_vectors is None else [np.asarray(extra_vectors)])
-    return orthogonalise(np.hstack(parts), K, M, "craig-bampton", expected_rigid=expected_rigid,
-                         retained_hz=fixed.frequencies_hz[keep])
+    retained = fixed.frequencies_hz[keep]
+    Phi = np.hstack(parts)
+    del parts, Psi, fixed
+    return orthogonalise(Phi, K, M, "craig-bampton", expected_rigid=expected_rigid, retained_hz=retained,
+                         overwrite=True)

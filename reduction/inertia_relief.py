@@ -54,37 +54,80 @@ class InertiaRelief:
         Six DOFs of a statically determinate support (:func:`statically_determinate_support`).
     """
 
-    def __init__(self, K: sp.spmatrix, M: sp.spmatrix, rigid_modes: np.ndarray, support: np.ndarray,
-                 solver: str | None = None) -> None:
+    def __init__(self, K: sp.spmatrix, M: sp.spmatrix, rigid_modes: np.ndarray, support: np.ndarray | None,
+                 solver: str | None = None, block: int = 128, shifted=None, shift: float = 0.0,
+                 tolerance: float = 1e-12) -> None:
         n = K.shape[0]
+        self.block = block
         self.M = M
         self.R = np.asarray(rigid_modes)
-        self.free = np.setdiff1d(np.arange(n), np.asarray(support))
-        K = sp.csr_matrix(K)
-        self.factor = factorize(K[self.free][:, self.free], spd=True, solver=solver)
+        self.shift = shift
+        self.tolerance = tolerance
+        if shifted is not None:
+            # K - shift M (shift < 0) is positive definite for a free body: no support needed
+            self.free = np.arange(n)
+            self.factor = shifted
+            self.owned = False
+        else:
+            self.free = np.setdiff1d(np.arange(n), np.asarray(support))
+            K = sp.csr_matrix(K)
+            self.factor = factorize(K[self.free][:, self.free], spd=True, solver=solver)
+            self.owned = True
+
+    @classmethod
+    def on_shifted_factor(cls, K: sp.spmatrix, M: sp.spmatrix, rigid_modes: np.ndarray, factor, shift: float,
+                          block: int = 128) -> "InertiaRelief":
+        """The same operator from a factorisation of K - shift M (shift < 0) that an eigen solve
+        shares: u <- K_s^-1 (f_bal - shift M u) restricted to the elastic motions, which contracts
+        by |shift| / (omega_1^2 + |shift|) per step (about 1e-4 for a wheelset and a 1 Hz shift)."""
+        if not shift < 0:
+            raise ValueError("the shift must be negative")
+        return cls(K, M, rigid_modes, None, block=block, shifted=factor, shift=shift)
 
     def balance(self, F: np.ndarray) -> np.ndarray:
         """The load minus the rigid-body inertia forces it causes."""
         return F - self.M @ (self.R @ (self.R.T @ F))
 
-    def solve(self, F, chunk: int = 128) -> np.ndarray:
+    def solve(self, F, chunk: int | None = None, out: np.ndarray | None = None) -> np.ndarray:
         """Elastic static response (n, k) or (n,) to loads F (N), rigid part removed (m).
 
-        Columns are solved ``chunk`` at a time, so the temporaries stay a few (n, chunk) blocks."""
+        Columns are solved ``chunk`` (default ``block``) at a time, as one block right-hand side
+        each, so the temporaries stay a few (n, chunk) blocks; ``out`` (n, k) receives the result."""
+        chunk = chunk or self.block
         if F.ndim == 1:
             return self.solve(F.reshape(-1, 1) if not sp.issparse(F) else F, chunk)[:, 0]
-        U = np.empty(F.shape)
+        U = np.empty(F.shape) if out is None else out
         for start in range(0, F.shape[1], chunk):
             block = F[:, start:start + chunk]
             block = block.toarray() if sp.issparse(block) else np.asarray(block, dtype=float)
             F_bal = self.balance(block)
-            u = np.zeros_like(F_bal)
-            u[self.free] = self.factor.solve(F_bal[self.free])
-            U[:, start:start + chunk] = u - self.R @ (self.R.T @ (self.M @ u))
+            U[:, start:start + chunk] = self._elastic_solve(F_bal)
         return U
 
+    def _project(self, u: np.ndarray) -> np.ndarray:
+        return u - self.R @ (self.R.T @ (self.M @ u))
+
+    def _elastic_solve(self, F_bal: np.ndarray) -> np.ndarray:
+        if not self.owned:
+            u = self._project(self.factor.solve(F_bal))
+            size = max(np.linalg.norm(u), 1e-300)
+            for _ in range(50):
+                u_new = self._project(self.factor.solve(F_bal - self.shift * (self.M @ u)))
+                change = np.linalg.norm(u_new - u) / size
+                u = u_new
+                if change < self.tolerance:
+                    return u
+            from wheelflex.errors import SolverError
+
+            raise SolverError("static solve on the shifted factor did not converge (a mechanism?)")
+        u = np.zeros_like(F_bal)
+        u[self.free] = self.factor.solve(F_bal[self.free])
+        return self._project(u)
+
     def close(self) -> None:
-        self.factor.free()
+        """Free the factor if this object made it."""
+        if self.owned:
+            self.factor.free()
 
 
 def inertia_relief_modes(
@@ -111,6 +154,37 @@ def inertia_relief_modes(
         return relief.solve(loads)
     finally:
         relief.close()
+
+
+def frequency_response_modes(
+    relief: InertiaRelief, loads: np.ndarray, shift: float, tolerance: float = 1e-10, max_iterations: int = 300
+) -> np.ndarray:
+    """Frequency-response attachment modes (S. Dietz): the elastic response to loads at omega^2 = shift.
+
+    Solves (K - shift M) X = (I - M R R^T) F on the elastic subspace by the fixed point
+    X <- K^+ (F + shift M X) with the inertia-relief factor already at hand (no second
+    factorisation); it contracts by shift / omega_1^2 per step, so the shift must lie below the
+    first elastic eigenvalue (half of it, the usual choice, halves the error per step).
+
+    Parameters
+    ----------
+    loads : ndarray (n, k)
+        Load patterns, N.
+    shift : float
+        omega^2 of the response, rad^2/s^2 (> 0).
+    """
+    F = loads.toarray() if sp.issparse(loads) else np.asarray(loads, dtype=float)
+    X = relief.solve(F)
+    for _ in range(max_iterations):
+        X_new = relief.solve(F + shift * (relief.M @ X))
+        change = np.linalg.norm(X_new - X) / max(np.linalg.norm(X_new), 1e-300)
+        X = X_new
+        if change < tolerance:
+            return X
+    from wheelflex.errors import SolverError
+
+    raise SolverError(f"frequency-response modes did not converge in {max_iterations} steps: the shift "
+                      f"{shift:.4g} rad^2/s^2 must lie below the first elastic eigenvalue")
 
 
 def modal_residual_flexibility(

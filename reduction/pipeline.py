@@ -17,13 +17,14 @@ from fe.assembly import FEModel, Materials, lumped_mass
 from fe.mass_properties import mass_properties
 from fe.mesh import Mesh
 from fe.progress import step
-from fe.solvers import free_modes
+from fe.solvers import factorize, free_modes
+from fe.solvers.eigen import DEFAULT_SHIFT
 from wheelflex.errors import InputError
 
 from .basis import ReducedBasis, orthogonalise
 from .check import DEFAULT_THRESHOLD_PCT, FrequencyCheck, frequency_check
 from .craig_bampton import craig_bampton
-from .inertia_relief import InertiaRelief, unit_loads
+from .inertia_relief import InertiaRelief, frequency_response_modes, unit_loads
 from .interfaces import CoupledModel, Interface, couple, distributing_interface, mesh_interface, parse_interface
 from .labels import mode_labels, node_blocks
 from .rotating import RotatingTerms, rotating_terms
@@ -56,6 +57,10 @@ class ReductionOptions:
         None means the axle's surface if there is an axle block.
     check_modes : full free-free modes to check against (0: no check); default n_modes.
     damping_ratio, rayleigh : modal damping (one ratio for all modes, or Rayleigh alpha, beta).
+    frequency_response : irm only: attachment modes at omega^2 = this shift (rad^2/s^2), or 'auto' for half
+        the first elastic eigenvalue, instead of static inertia-relief modes (S. Dietz).
+    eigen_method, rhs_block : 'block' Lanczos or 'arpack' (scipy eigsh), and how many right-hand
+        sides a static solve takes at once (1: one solve per load) -- the benchmark's baseline.
     """
 
     method: str = "irm"
@@ -71,6 +76,9 @@ class ReductionOptions:
     rayleigh: tuple[float, float] | None = None
     rotating: bool = True
     solver: str | None = None
+    eigen_method: str = "block"
+    rhs_block: int = 128
+    frequency_response: float | str | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,6 +130,29 @@ def default_interfaces(mesh: Mesh, tread_harmonics: int | None) -> list[Interfac
     return out
 
 
+def _available_bytes() -> float:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return float("inf")
+
+
+def _check_memory(n_q: int, n_vectors: int) -> None:
+    """Refuse, before the long steps, a basis that cannot fit: (nq, m) doubles, about twice over
+    with the constraint modes or attachment solves and the factor around it."""
+    need = 2.0 * 8 * n_q * n_vectors
+    have = _available_bytes()
+    if need > 0.7 * have:
+        raise InputError(
+            f"a basis of about {n_vectors} vectors on {n_q} DOFs needs ~{need / 2**30:.1f} GiB and "
+            f"{have / 2**30:.1f} GiB are available; load the tread rings with --tread-harmonics N instead "
+            "of holding every ring node, or mesh fewer ring nodes (mesh.ring_nodes)", "--interface", "memory")
+
+
 def _rows(T: sp.csr_matrix, nodes: np.ndarray) -> sp.csr_matrix:
     return T[(3 * np.asarray(nodes)[:, None] + np.arange(3)).ravel()]
 
@@ -142,13 +173,15 @@ def _stress_nodes(mesh: Mesh, groups: tuple[str, ...] | None) -> tuple[np.ndarra
     return np.unique(np.concatenate(nodes)), (tuple(blocks) if len(blocks) == len(groups) else None)
 
 
-def _free_modes_to(K, M, R, n_modes: int | None, fmax_hz: float | None, solver, progress):
+def _free_modes_to(K, M, R, n_modes: int | None, fmax_hz: float | None, solver, progress, method="block",
+                   factor=None):
     """Free-free modes: n_modes of them, or every one below fmax_hz (asking for more until covered)."""
+    kw = dict(solver=solver, rigid_modes=R, progress=progress, method=method, factor=factor)
     if fmax_hz is None:
-        return free_modes(K, M, n_modes, solver=solver, rigid_modes=R, progress=progress)
+        return free_modes(K, M, n_modes, **kw)
     n = max(n_modes or 0, 20)
     while True:
-        modes = free_modes(K, M, n, solver=solver, rigid_modes=R, progress=progress)
+        modes = free_modes(K, M, n, **kw)
         if modes.frequencies_hz[-1] > fmax_hz or n >= 400:
             return modes
         n *= 2
@@ -167,6 +200,8 @@ def reduce_model(
         raise InputError(f"must be positive, got {options.fmax_hz}", "--fmax")
     interfaces = default_interfaces(mesh, options.tread_harmonics) if options.default_interfaces else []
     interfaces += [parse_interface(text, mesh) for text in options.interfaces]
+    if options.frequency_response is not None and options.method != "irm":
+        raise InputError("frequency-response modes belong to the irm basis", "--frequency-response")
     if options.method == "cb" and not interfaces:
         raise InputError("Craig-Bampton needs at least one interface (--interface NAME:GROUP:KIND)", "--interface")
     rings = [tread_ring(mesh, g) for g in TREAD_RINGS if g in mesh.node_groups]
@@ -187,24 +222,40 @@ def reduce_model(
         n_interface = model.all_interface_dofs.size
         if n_interface >= model.K.shape[0] // 2:
             raise InputError(f"{n_interface} interface DOFs for a model of {model.K.shape[0]}", "--interface")
+        n_vectors = 6 + n_interface + (0 if harmonic is None else harmonic.shape[1]) + 2 * (options.n_modes or 60)
+        _check_memory(model.K.shape[0], n_vectors)
     Tt = model.T.T.tocsr()
-    with step("factorising the supported stiffness (inertia relief)", progress):
-        relief = InertiaRelief(model.K, model.M, R, model.support(mesh.nodes), solver)
+    # one factorisation of K - sigma M serves the free-free eigen solves and every static solve
+    with step("factorising K - sigma M (eigen and inertia-relief solves)", progress):
+        shifted = factorize((model.K - DEFAULT_SHIFT * model.M).tocsr(), spd=True, solver=solver)
+        relief = InertiaRelief.on_shifted_factor(model.K, model.M, R, shifted, DEFAULT_SHIFT, options.rhs_block)
     try:
         extra_loads = None if harmonic is None else Tt @ harmonic
         fe_modes = None
         if options.method == "irm":
             with step("free-free modes", progress):
-                fe_modes = _free_modes_to(model.K, model.M, R, options.n_modes, options.fmax_hz, solver, progress)
+                fe_modes = _free_modes_to(model.K, model.M, R, options.n_modes, options.fmax_hz, solver, progress,
+                                          options.eigen_method, shifted)
             keep = fe_modes.frequencies_hz <= options.fmax_hz if options.fmax_hz else slice(None)
             with step(f"inertia-relief attachment modes ({n_interface} interface DOFs)", progress):
                 F = unit_loads(model.K.shape[0], model.all_interface_dofs)
                 if extra_loads is not None:
                     F = np.hstack([F, extra_loads.toarray()])
-                attach = relief.solve(F)
-            basis = orthogonalise(np.hstack([R, fe_modes.shapes[:, keep], attach]), model.K, model.M,
-                                  "modal-residual-flexibility", expected_rigid=6,
-                                  retained_hz=fe_modes.frequencies_hz[keep])
+                shapes = fe_modes.shapes[:, keep]
+                # one (nq, m) array for the whole basis: filled here, orthogonalised in place
+                Phi = np.empty((model.K.shape[0], 6 + shapes.shape[1] + F.shape[1]))
+                Phi[:, :6] = R
+                Phi[:, 6:6 + shapes.shape[1]] = shapes
+                if options.frequency_response is None:
+                    relief.solve(F, out=Phi[:, 6 + shapes.shape[1]:])
+                else:
+                    shift = (0.5 * (2 * np.pi * fe_modes.frequencies_hz[0]) ** 2
+                             if options.frequency_response == "auto" else float(options.frequency_response))
+                    Phi[:, 6 + shapes.shape[1]:] = frequency_response_modes(relief, F, shift)
+                del F, shapes
+            basis = orthogonalise(Phi, model.K, model.M, "modal-residual-flexibility", expected_rigid=6,
+                                  retained_hz=fe_modes.frequencies_hz[keep], overwrite=True)
+            del Phi
             f_valid = float(basis.retained_hz[-1]) * (1 + 1e-9)
         else:
             n_fixed = options.n_modes or 20
@@ -224,10 +275,11 @@ def reduce_model(
             if not have:
                 with step("full free-free modes for the check", progress):
                     if options.check_modes is None:
-                        fe_modes = _free_modes_to(model.K, model.M, R, None, f_valid, solver, progress)
+                        fe_modes = _free_modes_to(model.K, model.M, R, None, f_valid, solver, progress,
+                                                  options.eigen_method, shifted)
                     else:
                         fe_modes = free_modes(model.K, model.M, options.check_modes, solver=solver, rigid_modes=R,
-                                              progress=progress)
+                                              progress=progress, method=options.eigen_method, factor=shifted)
             n_check = (int(np.sum(fe_modes.frequencies_hz <= f_valid)) if options.check_modes is None
                        else options.check_modes)
             fe_labels = _labels(mesh, materials, model, None, fe_modes.shapes[:, :n_check], fe_modes.frequencies_hz[:n_check])
@@ -255,6 +307,7 @@ def reduce_model(
                 flexibility = wheelset_flexibility(relief, model.T, mesh.nodes, readers[0], readers[1])
     finally:
         relief.close()
+        shifted.free()
     omega = np.sqrt(np.abs(basis.eigenvalues[basis.n_rigid:]))
     if options.rayleigh is not None:
         alpha, beta = options.rayleigh
@@ -279,10 +332,7 @@ def _stress_modes(mesh, materials, T, vectors, nodes, blocks) -> np.ndarray:
     wanted = np.zeros(mesh.n_nodes, dtype=bool)
     wanted[nodes] = True
     near_nodes = np.unique(mesh.cells[wanted[mesh.cells].any(axis=1)])
-    U = np.zeros((mesh.n_dofs, vectors.shape[1]))
-    rows = (3 * near_nodes[:, None] + np.arange(3)).ravel()
-    U[rows] = T[rows] @ vectors
-    return stress_modes(mesh, materials, U, nodes, blocks)
+    return stress_modes(mesh, materials, _rows(T, near_nodes) @ vectors, nodes, blocks, vector_nodes=near_nodes)
 
 
 def _labels(mesh, materials, model: CoupledModel, basis: ReducedBasis | None, shapes=None, freqs=None) -> list[str]:

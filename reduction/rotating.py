@@ -10,8 +10,8 @@ With the elastic basis Phi (mass-normalised, full DOFs u = Phi q) and X the refe
   Omega^2 (a free-body static solve with inertia relief): +Omega^2 K_sigma q is stress stiffening;
 - the centrifugal stress itself at the stress nodes, per unit Omega^2.
 
-Everything is computed on the coupled DOFs (u = T q of :mod:`reduction.interfaces`), so the full
-mode shapes are never formed.
+Everything is computed on the coupled DOFs (u = T q of :mod:`reduction.interfaces`) a block of
+vectors at a time, so the full-DOF mode shapes are never formed.
 """
 
 from __future__ import annotations
@@ -70,17 +70,25 @@ def rotating_terms(
 ) -> RotatingTerms:
     """Project the spin terms on the elastic vectors ``elastic`` (nq, m) of the coupled DOFs."""
     X = mesh.nodes.ravel()
-    Tt = sp.csr_matrix(T).T.tocsr()
-    TV = T @ elastic  # (3N, m): formed once, column blocks are cheap next to the solve
+    T = sp.csr_matrix(T)
+    Tt = T.T.tocsr()
     gyro = gyroscopic_operator(scalar_mass, SPIN_AXIS)
     soft = spin_softening_operator(scalar_mass, SPIN_AXIS)
-    G = TV.T @ (gyro @ TV)
-    C = TV.T @ (soft @ TV)
-    L = TV.T @ (soft @ X)
-    H = TV.T @ (gyro @ X)
+    G = _project(T, Tt, gyro, elastic)
+    C = _project(T, Tt, soft, elastic)
+    L = elastic.T @ (Tt @ (soft @ X))
+    H = elastic.T @ (Tt @ (gyro @ X))
     f_c = centrifugal_load(scalar_mass, mesh.nodes, 1.0, SPIN_AXIS)
     u0_q = relief.solve(Tt @ f_c)
     sigma0, _ = gauss_point_stresses(mesh, T @ u0_q, materials)
     K_geo = geometric_stiffness(mesh, sigma0, progress=progress)
-    Ks = TV.T @ (K_geo @ TV)
+    Ks = _project(T, Tt, K_geo, elastic)
     return RotatingTerms(0.5 * (G - G.T), 0.5 * (C + C.T), L, H, 0.5 * (Ks + Ks.T), u0_q)
+
+
+def _project(T: sp.csr_matrix, Tt: sp.csr_matrix, A: sp.spmatrix, V: np.ndarray, chunk: int = 128) -> np.ndarray:
+    """V^T T^T A T V, a column block at a time (no full-DOF copy of the basis)."""
+    out = np.empty((V.shape[1], V.shape[1]))
+    for start in range(0, V.shape[1], chunk):
+        out[:, start:start + chunk] = V.T @ (Tt @ (A @ (T @ V[:, start:start + chunk])))
+    return out

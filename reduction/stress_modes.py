@@ -44,13 +44,15 @@ def stress_modes(
     nodes: np.ndarray,
     blocks: tuple[str, ...] | None = None,
     chunk: int = 1024,
+    vector_nodes: np.ndarray | None = None,
 ) -> np.ndarray:
     """Nodal stresses of every basis vector, shape (len(nodes), 6, m), Pa per unit coordinate.
 
     Parameters
     ----------
-    vectors : ndarray (3N, m)
-        Full-field basis vectors (m per unit modal coordinate).
+    vectors : ndarray (3N, m), or (3 len(vector_nodes), m)
+        Basis vectors (m per unit modal coordinate) at every node, or only at ``vector_nodes``
+        (which must include every node of the elements around ``nodes``).
     nodes : ndarray of int
         Where to recover stresses.
     blocks
@@ -77,11 +79,18 @@ def stress_modes(
     count = np.zeros(nodes.size)
     lam_all = E * nu / ((1 + nu) * (1 - 2 * nu))
     mu_all = E / (2 * (1 + nu))
-    U = np.asarray(vectors).reshape(mesh.n_nodes, 3, m)
+    if vector_nodes is None:
+        row_of = np.arange(mesh.n_nodes)
+    else:
+        row_of = np.full(mesh.n_nodes, -1)
+        row_of[np.asarray(vector_nodes)] = np.arange(len(vector_nodes))
+        if np.any(row_of[mesh.cells[elements]] < 0):
+            raise ValueError("vector_nodes misses nodes of the elements around the stress nodes")
+    U = np.asarray(vectors).reshape(-1, 3, m)
     for start in range(0, elements.size, chunk):
         el = elements[start:start + chunk]
         _, grad = element_geometry(mesh, el, rule.points)  # (e, q, n, 3)
-        H = np.einsum("eqnj,enim->eqijm", grad, U[mesh.cells[el]], optimize=True)
+        H = np.einsum("eqnj,enim->eqijm", grad, U[row_of[mesh.cells[el]]], optimize=True)
         lam = lam_all[el][:, None, None]
         mu = mu_all[el][:, None, None]
         vol = H[:, :, 0, 0] + H[:, :, 1, 1] + H[:, :, 2, 2]

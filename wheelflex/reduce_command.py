@@ -31,6 +31,8 @@ def add_reduce_commands(sub: argparse._SubParsersAction) -> None:
                    help="do not add the wheelset interfaces (journal_left/right RBE3, tread_ring_left/right nodes)")
     p.add_argument("--tread-harmonics", type=int, metavar="N",
                    help="load the tread rings with cos/sin n theta patterns, n = 0..N, instead of node-set interfaces")
+    p.add_argument("--frequency-response", nargs="?", const="auto", metavar="HZ",
+                   help="irm: frequency-response attachment modes at this frequency (default: at omega_1 / sqrt 2)")
     p.add_argument("--stress-groups", nargs="+", metavar="G", help="node groups or volume blocks for stress modes (default: the axle surface)")
     p.add_argument("--material", action="append", default=[], metavar="[BLOCK=]E,NU,RHO",
                    help="material of all blocks or one block (SI); default the wheelset's, else steel")
@@ -67,6 +69,19 @@ def _rayleigh(text: str | None) -> tuple[float, float] | None:
     return alpha, beta
 
 
+def _shift(text: str | None) -> float | str | None:
+    """--frequency-response HZ as omega^2 (rad^2/s^2), or 'auto'."""
+    if text is None or text == "auto":
+        return text
+    try:
+        hz = float(text)
+    except ValueError:
+        raise InputError(f"expected a frequency in Hz, got {text!r}", "--frequency-response") from None
+    if not hz > 0:
+        raise InputError(f"must be positive, got {hz}", "--frequency-response")
+    return (2 * 3.141592653589793 * hz) ** 2
+
+
 def run_reduce(args: argparse.Namespace) -> int:
     from fe.assembly import assemble
     from fe.mesh import read_mesh
@@ -92,6 +107,7 @@ def run_reduce(args: argparse.Namespace) -> int:
         tread_harmonics=args.tread_harmonics, stress_groups=tuple(args.stress_groups) if args.stress_groups else None,
         check_modes=args.check_modes, threshold_pct=args.threshold, damping_ratio=args.damping,
         rayleigh=_rayleigh(args.rayleigh), rotating=not args.no_rotating, solver=args.solver,
+        frequency_response=_shift(args.frequency_response),
     )
     wheelset = args.preset or args.spec or args.cad
     known = None

@@ -86,9 +86,11 @@ def fix_signs(shapes: np.ndarray) -> np.ndarray:
 
 def _shift_invert(
     K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, solver: str | None, progress: bool,
-    method: str = "block", deflate: np.ndarray | None = None, timings: dict | None = None,
+    method: str = "block", deflate: np.ndarray | None = None, timings: dict | None = None, factor=None,
 ) -> tuple[np.ndarray, np.ndarray, str, int]:
-    """The k eigenpairs nearest above ``sigma`` by shift-invert: 'block' Lanczos or 'arpack'."""
+    """The k eigenpairs nearest above ``sigma`` by shift-invert: 'block' Lanczos or 'arpack'.
+
+    ``factor`` is a factorisation of K - sigma M made by the caller (who keeps and frees it)."""
     n = K.shape[0]
     if k >= n:
         raise SolverError(f"{k} modes requested but the model has only {n} free DOFs")
@@ -96,7 +98,9 @@ def _shift_invert(
         raise ValueError(f"unknown eigen method {method!r} (block, arpack)")
     timings = {} if timings is None else timings
     t0 = time.perf_counter()
-    factor = factorize((K - sigma * M).tocsr(), spd=True, solver=solver)
+    owned = factor is None
+    if owned:
+        factor = factorize((K - sigma * M).tocsr(), spd=True, solver=solver)
     t1 = time.perf_counter()
     timings["factorisation"] = t1 - t0
     bar = counter("eigen solves", "solve", progress)
@@ -110,7 +114,7 @@ def _shift_invert(
         timings["iteration"] = time.perf_counter() - t1
     finally:
         bar.close()
-        if hasattr(factor, "free"):
+        if owned and hasattr(factor, "free"):
             factor.free()
     order = np.argsort(vals)
     return vals[order], vecs[:, order], factor.name, count
@@ -155,6 +159,7 @@ def free_modes(
     progress: bool = False,
     method: str = "block",
     rigid_modes: np.ndarray | None = None,
+    factor=None,
 ) -> Modes:
     """The lowest ``n_modes`` elastic modes of an unsupported body, and its rigid-body modes.
 
@@ -175,6 +180,9 @@ def free_modes(
         block solver deflates these and searches only the elastic spectrum, which converges
         faster and to full accuracy; they must have zero strain energy, and any further
         zero-energy mode found is still reported as a mechanism.
+    factor
+        A factorisation of K - shift M to use (and leave alive) instead of making one, so that a
+        caller can share it with other solves (:class:`reduction.inertia_relief.InertiaRelief`).
 
     Raises
     ------
@@ -196,14 +204,15 @@ def free_modes(
                 f"(largest omega^2 {np.abs(energy).max():.3g} rad^2/s^2)"
             )
         vals, vecs, name, count = _shift_invert(
-            K, M, n_modes, shift, solver, progress, method, deflate=X, timings=timings
+            K, M, n_modes, shift, solver, progress, method, deflate=X, timings=timings, factor=factor
         )
         vals = np.concatenate([energy, vals])
         vecs = np.hstack([X, vecs])
         k = n_modes + X.shape[1]
     else:
         k = n_modes + expected_rigid
-        vals, vecs, name, count = _shift_invert(K, M, k, shift, solver, progress, method, timings=timings)
+        vals, vecs, name, count = _shift_invert(K, M, k, shift, solver, progress, method, timings=timings,
+                                                factor=factor)
     rigid = np.abs(vals) < threshold
     n_rigid = int(rigid.sum())
     if n_rigid != expected_rigid:

@@ -50,3 +50,25 @@ def test_basis_reproduces_a_balanced_static_load_and_the_frequencies(cylinder_mo
     q = (V.T @ f_bal) / basis.eigenvalues[basis.n_rigid:]
     u_red = V @ q
     assert np.linalg.norm(u_red - u_full) < 1e-6 * np.linalg.norm(u_full)
+
+
+def test_frequency_response_modes_give_the_exact_dynamic_response_at_the_shift(cylinder_model, rigid):
+    from reduction.basis import orthogonalise
+    from reduction.inertia_relief import InertiaRelief, frequency_response_modes
+
+    K, M, nodes = cylinder_model.K, cylinder_model.M, cylinder_model.mesh.nodes
+    top = cylinder_model.mesh.node_groups["end_top"]
+    F = unit_loads(K.shape[0], dofs_of(top[:2]))
+    modes = free_modes(K, M, 6, rigid_modes=rigid_body_modes(nodes))
+    shift = 0.5 * (2 * np.pi * modes.frequencies_hz[0]) ** 2
+    relief = InertiaRelief(K, M, rigid, statically_determinate_support(nodes))
+    X = frequency_response_modes(relief, F, shift)
+    F_bal = relief.balance(F)
+    assert np.linalg.norm((K @ X - shift * (M @ X)) - F_bal) < 1e-8 * np.linalg.norm(F_bal)
+    basis = orthogonalise(np.hstack([rigid, modes.shapes, X]), K, M, "frf", expected_rigid=6)
+    V, lam = basis.vectors[:, 6:], basis.eigenvalues[6:]
+    u_red = V @ ((V.T @ F) / (lam - shift)[:, None])
+    assert np.linalg.norm(u_red - X) < 1e-7 * np.linalg.norm(X)
+    with pytest.raises(Exception, match="did not converge"):
+        frequency_response_modes(relief, F, 4 * shift, max_iterations=20)
+    relief.close()

@@ -1,0 +1,92 @@
+"""Benchmark: mesh file to reduced basis for the `standard` wheelset at about 1.1 M DOF.
+
+The job of the reduction issue: 60 free-free modes plus inertia-relief attachment modes of the two
+RBE3 journal interfaces and of tread harmonics to n = 4 on both rolling circles, stress modes on the
+axle surface, spin terms and the three-body parameters (``wheelflex reduce --method irm``).
+Contenders, each in its own process on the same cached mesh (peak memory is each one's own):
+
+- wheelflex: block shift-invert Lanczos, block right-hand sides (128 at a time);
+- baseline: the same steps with scipy ``eigsh`` (ARPACK, on the same PARDISO factor, one solve
+  per Lanczos vector) and one solve per load right-hand side.
+
+Target (reduction issue): under 150 s from mesh file to reduced basis, peak under 12 GiB.
+
+    python bench/bench_reduction.py [--size 0.03] [--only wheelflex|baseline]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import CACHE, PEAK_SNIPPET, ROOT, run_child, write_results  # noqa: E402
+
+CHILD = PEAK_SNIPPET + """
+import json, time
+t0 = time.perf_counter()
+from fe.assembly import assemble
+from fe.mesh import read_mesh
+from meshes.outlines import part_outlines
+from meshes.spec import load_preset, with_mesh
+from reduction.pipeline import ReductionOptions, reduce_model
+spec = load_preset("standard")
+materials = {{o.name: spec.materials[o.material] for o in part_outlines(spec)}}
+mesh = read_mesh({path!r})
+t_read = time.perf_counter() - t0
+fem = assemble(mesh, materials)
+t_assemble = time.perf_counter() - t0 - t_read
+options = ReductionOptions(method="irm", n_modes=60, tread_harmonics=4, eigen_method={eigen!r},
+                           rhs_block={block}, check_modes=None)
+body = reduce_model(fem, materials, options)
+t = time.perf_counter() - t0
+print(json.dumps({{"seconds": t, "read_s": t_read, "assemble_s": t_assemble, "peak_gib": peak_gib(),
+                  "n_dofs": mesh.n_dofs, "vectors": int(body.eigenvalues.size), "dropped": body.dropped,
+                  "frequencies_hz": [float(f) for f in body.frequencies_hz[:12]],
+                  "torsion_stiffness": body.flexibility.torsion_stiffness,
+                  "stress_nodes": int(body.stress_nodes.size),
+                  "max_static_error_pct": max(abs(s.error_pct) for s in body.static if "journal" in s.name)}}))
+"""
+
+
+def standard_mesh(size: float) -> Path:
+    """The standard preset meshed at ``size`` (cached)."""
+    path = CACHE / f"standard_{size:g}.msh"
+    if not path.exists():
+        sys.path.insert(0, str(ROOT))
+        from meshes.spec import load_preset, with_mesh
+        from meshes.wheelset import build_wheelset
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        build_wheelset(with_mesh(load_preset("standard"), size=size), progress=True, msh_file=str(path))
+    return path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--size", type=float, default=0.03, help="element size of the preset mesh, m")
+    parser.add_argument("--only", choices=("wheelflex", "baseline"))
+    args = parser.parse_args()
+    path = standard_mesh(args.size)
+    runs = {}
+    contenders = {"wheelflex": ("block", 128), "baseline": ("arpack", 1)}
+    for name, (eigen, block) in contenders.items():
+        if args.only and name != args.only:
+            continue
+        print(f"{name} ...", flush=True)
+        runs[name] = run_child(CHILD.format(path=str(path), eigen=eigen, block=block))
+        print(runs[name], flush=True)
+    summary = {}
+    if "wheelflex" in runs and "baseline" in runs and "seconds" in runs["wheelflex"] and "seconds" in runs["baseline"]:
+        summary["speedup"] = runs["baseline"]["seconds"] / runs["wheelflex"]["seconds"]
+    w = runs.get("wheelflex", {})
+    if "seconds" in w:
+        summary["target_met"] = w["seconds"] < 150 and w["peak_gib"] < 12
+    target = write_results("reduction", {"mesh": str(path), "size": args.size, "runs": runs, "summary": summary,
+                                         "target": "mesh file to reduced basis < 150 s, peak < 12 GiB"})
+    print(f"written {target}: {summary}")
+
+
+if __name__ == "__main__":
+    main()
