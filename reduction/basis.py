@@ -63,7 +63,7 @@ class ReducedBasis:
         return int(self.vectors.shape[1])
 
 
-def _projected(A: sp.spmatrix, Q: np.ndarray, chunk: int = 256) -> np.ndarray:
+def projected(A: sp.spmatrix, Q: np.ndarray, chunk: int = 256) -> np.ndarray:
     """Q^T A Q, column block by column block, so only (n, chunk) temporaries are made."""
     out = np.empty((Q.shape[1], Q.shape[1]))
     for start in range(0, Q.shape[1], chunk):
@@ -106,14 +106,14 @@ def orthogonalise(
         (n, m) array instead of several.
     """
     Phi = np.array(Phi, dtype=float, order="C", copy=not overwrite)
-    gram = _projected(M, Phi)
+    gram = projected(M, Phi)
     scale = 1.0 / np.sqrt(np.diag(gram))
     gram_n = gram * scale[:, None] * scale[None, :]
     g_vals, g_vecs = np.linalg.eigh(0.5 * (gram_n + gram_n.T))
     keep = g_vals > dependence_tolerance * g_vals.max()
     # an M-orthonormal basis of the span first (well conditioned), then the reduced eigenproblem
     Q = _right_multiply_in_place(Phi, scale[:, None] * (g_vecs[:, keep] / np.sqrt(g_vals[keep])))
-    vals, vecs = sla.eigh(_projected(K, Q))
+    vals, vecs = sla.eigh(projected(K, Q))
     vectors = _right_multiply_in_place(Q, vecs)
     # the same rigid-mode threshold as the full-model eigen solves (a fraction of K/M's scale)
     rigid = np.abs(vals) < rigid_threshold(K, M, RIGID_TOLERANCE)

@@ -8,7 +8,7 @@ by MAC, labelled) -> static checks -> stress modes -> spin terms -> three-body w
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -21,7 +21,7 @@ from fe.solvers import factorize, free_modes
 from fe.solvers.eigen import DEFAULT_SHIFT
 from wheelflex.errors import InputError
 
-from .basis import ReducedBasis, orthogonalise
+from .basis import ReducedBasis, projected, orthogonalise
 from .check import DEFAULT_THRESHOLD_PCT, FrequencyCheck, frequency_check
 from .craig_bampton import craig_bampton
 from .inertia_relief import InertiaRelief, frequency_response_modes, unit_loads
@@ -29,7 +29,7 @@ from .interfaces import CoupledModel, Interface, couple, distributing_interface,
 from .labels import mode_labels, node_blocks
 from .rotating import RotatingTerms, rotating_terms
 from .static_checks import StaticPair, WheelsetFlexibility, static_check, wheelset_flexibility
-from .stress_modes import block_surface_nodes, stress_modes
+from .stress_modes import block_surface_nodes, boundary_triangles, stress_modes
 from .tread import TreadRing, harmonic_loads, point_load, tread_ring
 
 METHODS = ("cb", "irm")
@@ -114,6 +114,11 @@ class ReducedBody:
     static: tuple[StaticPair, ...]
     flexibility: WheelsetFlexibility | None
     load_labels: tuple[str, ...] = field(default=())
+    node_ids: np.ndarray | None = None  # (N,) the FE file's id of every node index used above
+    surface_triangles: np.ndarray | None = None  # (f, 3) indices into surface_nodes, for display
+    surface_nodes: np.ndarray | None = None
+    surface_shapes: np.ndarray | None = None  # (3 s, m) float32, every vector at the surface nodes
+    parameters: dict = field(default_factory=dict)  # the reduction options, solver and residuals
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -308,6 +313,15 @@ def reduce_model(
     finally:
         relief.close()
         shifted.free()
+    with step("display surface", progress):
+        tri = boundary_triangles(mesh)
+        surface_nodes, local = np.unique(tri, return_inverse=True)
+        surface_shapes = (_rows(model.T, surface_nodes) @ basis.vectors).astype(np.float32)
+    V = basis.vectors
+    gram = projected(model.M, V)
+    parameters = {**asdict(options), "solver": shifted.name, "shift_rad2_s2": DEFAULT_SHIFT,
+                  "orthogonality_residual": float(np.abs(gram - np.eye(V.shape[1])).max()),
+                  "rigid_mass_residual": float(abs(gram[0, 0] - 1.0))}
     omega = np.sqrt(np.abs(basis.eigenvalues[basis.n_rigid:]))
     if options.rayleigh is not None:
         alpha, beta = options.rayleigh
@@ -324,6 +338,9 @@ def reduce_model(
         stress_nodes=stress_nodes, stress_coordinates=mesh.nodes[stress_nodes], stress_modes=S,
         centrifugal_stress=centrifugal_stress, rotating=rot, check=check, static=tuple(static),
         flexibility=flexibility, load_labels=tuple(load_labels),
+        node_ids=np.arange(mesh.n_nodes) if mesh.node_ids is None else np.asarray(mesh.node_ids),
+        surface_triangles=local.reshape(-1, 3), surface_nodes=surface_nodes, surface_shapes=surface_shapes,
+        parameters=parameters,
     )
 
 

@@ -20,6 +20,15 @@ from wheelflex.errors import InputError
 _TET_FACES = np.array([[0, 1, 2], [0, 1, 3], [1, 2, 3], [0, 2, 3]])
 
 
+def boundary_triangles(mesh: Mesh, cells: np.ndarray | None = None) -> np.ndarray:
+    """Corner triangles (f, 3) of the faces that belong to one element only (the outer surface of
+    ``cells``, default the whole mesh), as node indices."""
+    cells = mesh.cells if cells is None else cells
+    faces = cells[:, :4][:, _TET_FACES].reshape(-1, 3)
+    _, inverse, counts = np.unique(np.sort(faces, axis=1), axis=0, return_inverse=True, return_counts=True)
+    return faces[counts[inverse.ravel()] == 1]
+
+
 def block_surface_nodes(mesh: Mesh, block: str) -> np.ndarray:
     """Nodes on the boundary of one volume block (its outer surface and its fits with other blocks)."""
     if block not in mesh.block_names:

@@ -31,3 +31,7 @@ class InputError(ValueError):
 
 class SolverError(RuntimeError):
     """A numerical step failed (no convergence, singular system, wrong number of rigid modes)."""
+
+
+class FormatError(InputError):
+    """A flexible-body file that is not what its format says: ``FILE: DATASET: problem``."""

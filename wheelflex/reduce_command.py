@@ -1,10 +1,13 @@
-"""``wheelflex reduce`` (a mesh or wheelset to a reduced, checked body) and ``wheelflex check``."""
+"""``wheelflex reduce`` (a mesh or wheelset to a reduced, checked flexible-body file),
+``wheelflex check`` (its frequency table, exit 1 if it fails) and ``wheelflex info`` (a summary)."""
 
 from __future__ import annotations
 
 import argparse
 import os
 import sys
+
+import numpy as np
 
 from .errors import InputError
 
@@ -43,7 +46,7 @@ def add_reduce_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threshold", type=float, default=5.0, metavar="PCT", help="largest frequency error allowed, %% (default 5)")
     p.add_argument("--no-rotating", action="store_true", help="skip the spin terms (saves one assembly)")
     p.add_argument("--solver", choices=("pardiso", "superlu"), help="sparse direct solver (default: fastest available)")
-    p.add_argument("-o", "--output", required=True, metavar="BODY.npz", help="reduced body to write")
+    p.add_argument("-o", "--output", required=True, metavar="BODY.h5", help="flexible-body file to write (HDF5)")
     p.add_argument("--json", metavar="CHECK.json", help="write the frequency check as JSON")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.add_argument("--progress", action="store_true", help="show progress even when stderr is not a terminal")
@@ -51,10 +54,15 @@ def add_reduce_commands(sub: argparse._SubParsersAction) -> None:
 
     c = sub.add_parser("check", help="print a reduced body's frequency check; exit 1 if it fails",
                        description="The frequency table of a reduced body (full FE against reduced, paired by MAC).")
-    c.add_argument("body", help="reduced body (.npz from wheelflex reduce)")
+    c.add_argument("body", help="flexible-body file (.h5 from wheelflex reduce)")
     c.add_argument("--threshold", type=float, help="largest frequency error allowed, %% (default: the one it was reduced with)")
     c.add_argument("--json", metavar="OUT", help="write the check as JSON")
     c.set_defaults(run=run_check)
+
+    i = sub.add_parser("info", help="summary of a flexible-body file",
+                       description="Nodes, modes with labels and frequencies, interfaces, mass and check result.")
+    i.add_argument("body", help="flexible-body file (.h5)")
+    i.set_defaults(run=run_info)
 
 
 def _rayleigh(text: str | None) -> tuple[float, float] | None:
@@ -91,8 +99,8 @@ def run_reduce(args: argparse.Namespace) -> int:
     from .cli import _materials
 
     show = (args.progress or sys.stderr.isatty()) and not args.quiet
-    if not args.output.endswith(".npz"):
-        raise InputError("the body is written as .npz until the HDF5 flexible-body file exists", "-o", args.output)
+    if not args.output.endswith(".h5"):
+        raise InputError("the flexible-body file is HDF5: give a name ending in .h5", "-o", args.output)
     if args.modes is not None and args.modes < 1:
         raise InputError(f"must be at least 1, got {args.modes}", "--modes")
     if args.check_modes is not None and args.check_modes < 0:
@@ -126,9 +134,9 @@ def run_reduce(args: argparse.Namespace) -> int:
     with step(f"assembling {mesh.n_dofs} DOFs", show):
         fem = assemble(mesh, materials, progress=show)
     body = reduce_model(fem, materials, options, progress=show)
-    from reduction.npz import save_body
+    from formats.body_file import write_body
 
-    save_body(body, args.output)
+    write_body(body, args.output, mesh.nodes, input_files=_hashes(args))
     if args.json and body.check is not None:
         from .io import write_json
 
@@ -153,24 +161,71 @@ def run_reduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_check(args: argparse.Namespace) -> int:
-    from reduction.check import FrequencyCheck
-    from reduction.npz import load_body
+def _hashes(args: argparse.Namespace) -> dict[str, str]:
+    """SHA-256 of every input file (provenance)."""
+    import hashlib
 
-    if not os.path.exists(args.body):
-        raise InputError("no such file", args.body)
-    body = load_body(args.body)
+    out = {}
+    for path in (args.mesh, args.spec, args.cad, args.map):
+        if path and os.path.isfile(path):
+            with open(path, "rb") as fh:
+                out[os.path.abspath(path)] = hashlib.sha256(fh.read()).hexdigest()
+    return out
+
+
+def _check_of(body, threshold: float | None = None):
+    from reduction.check import FrequencyCheck, ModePair
+
+    c = body.check
+    pairs = tuple(ModePair(float(a), float(b), float(e), float(m), lab or None)
+                  for a, b, e, m, lab in zip(c["fe_hz"], c["reduced_hz"], c["error_pct"], c["mac"], c["label"]))
+    return FrequencyCheck(pairs, c["threshold_pct"] if threshold is None else threshold)
+
+
+def run_check(args: argparse.Namespace) -> int:
+    from formats.body_file import read_body
+
+    body = read_body(args.body)
     if body.check is None:
         raise InputError("the body was reduced without a frequency check (--check-modes 0)", args.body, "check")
-    check = body.check
-    if args.threshold is not None:
-        if not args.threshold > 0:
-            raise InputError(f"must be positive, got {args.threshold}", "--threshold")
-        check = FrequencyCheck(check.pairs, args.threshold)
-    print(f"body      {args.body}: {body.method}, {body.eigenvalues.size} vectors, from {body.source}")
+    if args.threshold is not None and not args.threshold > 0:
+        raise InputError(f"must be positive, got {args.threshold}", "--threshold")
+    check = _check_of(body, args.threshold)
+    print(f"body      {args.body}: {body.method}, {body.n_vectors} vectors, from {body.source}")
     print(check.table())
     if args.json:
         from .io import write_json
 
         write_json(args.json, check.to_json())
     return 0 if check.passed else 1
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from formats.body_file import read_body
+
+    b = read_body(args.body)
+    stored = {int(n) for itf in b.interfaces for n in itf.nodes} | {int(n) for r in b.rings for n in r.nodes}
+    stored |= {int(n) for n in b.stress_nodes}
+    print(f"body        {args.body} (format {b.version}, {b.provenance.get('tool', '')})")
+    print(f"source      {b.source}; {b.n_dofs} FE DOFs, basis {b.method}")
+    print(f"mass        {b.mass:.6g} kg, centre of mass {np.array2string(b.centre_of_mass, precision=4)} m")
+    print(f"inertia     diag {np.array2string(np.diag(b.inertia), precision=5)} kg m^2 about the centre of mass")
+    print(f"nodes       {len(stored)} stored (interfaces, rings, stress), {b.surface_nodes.size} on the display surface")
+    for itf in b.interfaces:
+        print(f"interface   {itf.name}: {itf.kind} on {itf.group or 'nodes'}, {itf.nodes.size} nodes, "
+              f"master at {np.array2string(itf.point, precision=4)} m")
+    for r in b.rings:
+        print(f"ring        {r.name}: {r.nodes.size} nodes, radius {r.radius:.4f} m at y = {r.y:.4f} m")
+    print(f"vectors     {b.n_vectors} ({b.n_rigid} rigid); stress modes at {b.stress_nodes.size} nodes")
+    if b.check is not None:
+        c = b.check
+        print(f"check       {len(c['fe_hz'])} modes, largest error {c['max_error_pct']:.3f} % "
+              f"(threshold {c['threshold_pct']:g} %): {'pass' if c['pass'] else 'FAIL'}")
+    print()
+    print(f"{'mode':>4}  {'frequency Hz':>13}  label")
+    for k, (f, lab) in enumerate(zip(b.frequencies_hz, b.labels[b.n_rigid:]), start=1):
+        if k > 40:
+            print(f"... {b.frequencies_hz.size - 40} more up to {b.frequencies_hz[-1]:.1f} Hz")
+            break
+        print(f"{k:>4}  {f:>13.3f}  {lab}")
+    return 0

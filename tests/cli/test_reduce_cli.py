@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from meshes.spec import preset_path
-from reduction.npz import load_body
+from formats.body_file import read_body as load_body
 from wheelflex.cli import main
 
 
@@ -28,7 +28,7 @@ def coarse_spec(tmp_path_factory):
 @pytest.fixture(scope="module")
 def reduced(coarse_spec, tmp_path_factory):
     out = tmp_path_factory.mktemp("body")
-    body, check = out / "freight.npz", out / "check.json"
+    body, check = out / "freight.h5", out / "check.json"
     code = main(["reduce", "--spec", str(coarse_spec), "--method", "cb", "--modes", "12", "--check-modes", "8",
                  "--damping", "0.02", "-o", str(body), "--json", str(check), "-q"])
     return code, body, check
@@ -45,9 +45,11 @@ def test_reduce_writes_a_body_and_the_check_json(reduced):
     b = load_body(body)
     assert b.method == "craig-bampton" and b.n_rigid == 6
     assert [i.name for i in b.interfaces] == ["journal_left", "journal_right", "tread_ring_left", "tread_ring_right"]
-    assert b.interface_shapes["tread_ring_left"].shape == (3 * 32, b.eigenvalues.size)
-    assert np.allclose(b.damping_ratios, 0.02)
-    assert b.flexibility.torsion_stiffness > 0 and b.rotating.gyroscopic.shape == (b.eigenvalues.size - 6,) * 2
+    shapes = {i.name: i.shapes for i in b.interfaces}
+    assert shapes["tread_ring_left"].shape == (3 * 32, b.eigenvalues.size)
+    omega = 2 * np.pi * b.frequencies_hz
+    assert np.allclose(np.diag(b.modal_damping), 2 * 0.02 * omega)
+    assert b.flexibility["torsion_stiffness"] > 0 and b.rotating["gyroscopic"].shape == (b.eigenvalues.size - 6,) * 2
     assert b.stress_modes.shape[0] == b.stress_nodes.size > 0
 
 
@@ -61,14 +63,14 @@ def test_check_prints_the_table_and_fails_on_a_tight_threshold(reduced, capsys, 
 
 
 def test_tread_harmonics_replace_the_ring_interfaces(coarse_spec, tmp_path, capsys):
-    body = tmp_path / "h.npz"
+    body = tmp_path / "h.h5"
     code = main(["reduce", "--spec", str(coarse_spec), "--modes", "8", "--tread-harmonics", "2", "--no-rotating",
                  "-o", str(body), "-q"])
     assert code == 0
     b = load_body(body)
     assert [i.name for i in b.interfaces] == ["journal_left", "journal_right"]
     assert len(b.load_labels) == 2 * 3 * 5 and b.load_labels[0] == "tread_ring_left radial cos 0"
-    assert b.ring_shapes["tread_ring_right"].shape[0] == 3 * 32
+    assert {r.name: r.shapes for r in b.rings}["tread_ring_right"].shape[0] == 3 * 32
     assert b.rotating is None
 
 
@@ -82,7 +84,7 @@ def test_tread_harmonics_replace_the_ring_interfaces(coarse_spec, tmp_path, caps
     (["--method", "cb", "--no-default-interfaces"], "Craig-Bampton needs at least one interface"),
 ])
 def test_bad_input_is_one_line_and_writes_nothing(coarse_spec, tmp_path, capsys, args, message):
-    body = tmp_path / "bad.npz"
+    body = tmp_path / "bad.h5"
     code = main(["reduce", "--spec", str(coarse_spec), "-o", str(body), "-q", "--no-rotating", *args])
     err = capsys.readouterr().err
     assert code == 2
@@ -90,14 +92,26 @@ def test_bad_input_is_one_line_and_writes_nothing(coarse_spec, tmp_path, capsys,
     assert not body.exists() and list(tmp_path.iterdir()) == []
 
 
+def test_info_prints_the_summary(reduced, capsys):
+    _, body, _ = reduced
+    assert main(["info", str(body)]) == 0
+    out = capsys.readouterr().out
+    assert "journal_left: rbe3" in out and "torsion" in out and "check" in out and "kg" in out
+
+
 def test_check_of_a_broken_or_foreign_file(tmp_path, capsys):
-    broken = tmp_path / "broken.npz"
-    broken.write_bytes(b"PK\x03\x04 not really a zip")
+    import h5py
+
+    broken = tmp_path / "broken.h5"
+    broken.write_bytes(b"\x89HDF\r\n\x1a\n not really hdf5")
     assert main(["check", str(broken)]) == 2
-    assert "not a readable .npz archive" in capsys.readouterr().err
-    foreign = tmp_path / "foreign.npz"
-    np.savez(foreign, a=np.zeros(3))
+    assert "not a readable HDF5 file" in capsys.readouterr().err
+    foreign = tmp_path / "foreign.h5"
+    with h5py.File(foreign, "w") as f:
+        f["a"] = np.zeros(3)
     assert main(["check", str(foreign)]) == 2
-    assert "format field is 'missing'" in capsys.readouterr().err
-    assert main(["check", str(tmp_path / "absent.npz")]) == 2
+    assert "not a wheelflex flexible-body file" in capsys.readouterr().err
+    assert main(["check", str(tmp_path / "absent.h5")]) == 2
     assert "no such file" in capsys.readouterr().err
+    assert main(["reduce", "x.msh", "-o", str(tmp_path / "b.npz")]) == 2
+    assert "give a name ending in .h5" in capsys.readouterr().err

@@ -72,3 +72,30 @@ def test_frequency_response_modes_give_the_exact_dynamic_response_at_the_shift(c
     with pytest.raises(Exception, match="did not converge"):
         frequency_response_modes(relief, F, 4 * shift, max_iterations=20)
     relief.close()
+
+
+def test_shifted_factor_gives_the_same_static_responses_as_a_support(cylinder_model, rigid):
+    from fe.solvers import factorize
+    from fe.solvers.eigen import DEFAULT_SHIFT
+    from reduction.inertia_relief import InertiaRelief
+
+    K, M, nodes = cylinder_model.K, cylinder_model.M, cylinder_model.mesh.nodes
+    F = unit_loads(K.shape[0], dofs_of(cylinder_model.mesh.node_groups["end_top"][:4]))
+    supported = InertiaRelief(K, M, rigid, statically_determinate_support(nodes))
+    factor = factorize((K - DEFAULT_SHIFT * M).tocsr())
+    shifted = InertiaRelief.on_shifted_factor(K, M, rigid, factor, DEFAULT_SHIFT, block=5)
+    a, b = supported.solve(F), shifted.solve(F)
+    assert np.linalg.norm(a - b) < 1e-10 * np.linalg.norm(a)
+    supported.close()
+    shifted.close()  # leaves the shared factor alive
+    assert np.allclose(factor.solve(F[:, 0]), factor.solve(F[:, 0]))
+    factor.free()
+
+
+def test_a_basis_that_cannot_fit_in_memory_is_refused_before_the_long_steps():
+    from reduction.pipeline import _check_memory
+    from wheelflex.errors import InputError
+
+    with pytest.raises(InputError, match="--tread-harmonics"):
+        _check_memory(10**9, 10**4)
+    _check_memory(1000, 10)
