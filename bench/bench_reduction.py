@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import CACHE, PEAK_SNIPPET, ROOT, run_child, write_results  # noqa: E402
+from common import CACHE, PEAK_SNIPPET, RESULTS, ROOT, run_child, write_results  # noqa: E402
 
 CHILD = PEAK_SNIPPET + """
 import json, time
@@ -70,6 +70,13 @@ def main() -> None:
     args = parser.parse_args()
     path = standard_mesh(args.size)
     runs = {}
+    previous = RESULTS / "reduction.json"
+    if args.only and previous.exists():  # keep the other contender's figures from the last run
+        import json
+
+        old = json.loads(previous.read_text())
+        if old.get("size") == args.size:
+            runs = old.get("runs", {})
     contenders = {"wheelflex": ("block", 128), "baseline": ("arpack", 1)}
     for name, (eigen, block) in contenders.items():
         if args.only and name != args.only:

@@ -104,12 +104,21 @@ class InertiaRelief:
             U[:, start:start + chunk] = self._elastic_solve(F_bal)
         return U
 
+    def use_modes(self, shapes: np.ndarray, eigenvalues: np.ndarray) -> None:
+        """Known elastic modes (M-normalised, omega^2 in rad^2/s^2): on a shifted factor their part
+        of each response is corrected exactly, which leaves an error of |shift| / omega^2 of the
+        first mode not given, so the fixed point needs one or two steps instead of three or four."""
+        self.modes = (np.asarray(shapes), np.asarray(eigenvalues, dtype=float))
+
     def _project(self, u: np.ndarray) -> np.ndarray:
         return u - self.R @ (self.R.T @ (self.M @ u))
 
     def _elastic_solve(self, F_bal: np.ndarray) -> np.ndarray:
         if not self.owned:
             u = self._project(self.factor.solve(F_bal))
+            if getattr(self, "modes", None) is not None:
+                Phi, lam = self.modes
+                u += Phi @ ((Phi.T @ F_bal) * (1.0 / lam - 1.0 / (lam - self.shift))[:, None])
             size = max(np.linalg.norm(u), 1e-300)
             for _ in range(50):
                 u_new = self._project(self.factor.solve(F_bal - self.shift * (self.M @ u)))

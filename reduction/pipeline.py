@@ -242,7 +242,9 @@ def reduce_model(
                 fe_modes = _free_modes_to(model.K, model.M, R, options.n_modes, options.fmax_hz, solver, progress,
                                           options.eigen_method, shifted)
             keep = fe_modes.frequencies_hz <= options.fmax_hz if options.fmax_hz else slice(None)
-            with step(f"inertia-relief attachment modes ({n_interface} interface DOFs)", progress):
+            relief.use_modes(fe_modes.shapes, (2 * np.pi * fe_modes.frequencies_hz) ** 2)
+            n_loads = n_interface + (0 if harmonic is None else harmonic.shape[1])
+            with step(f"inertia-relief attachment modes ({n_loads} loads)", progress):
                 F = unit_loads(model.K.shape[0], model.all_interface_dofs)
                 if extra_loads is not None:
                     F = np.hstack([F, extra_loads.toarray()])
@@ -275,7 +277,9 @@ def reduce_model(
         labels = _labels(mesh, materials, model, basis)
         if options.check_modes != 0:
             # the full model's modes the body claims to represent: all below f_valid (or a given count)
-            have = fe_modes is not None and (fe_modes.frequencies_hz[-1] > f_valid if options.check_modes is None
+            # (irm: the retained free modes are those, so no second eigen solve)
+            have = fe_modes is not None and (fe_modes.frequencies_hz[-1] >= f_valid / (1 + 1e-6)
+                                             if options.check_modes is None
                                              else fe_modes.shapes.shape[1] >= options.check_modes)
             if not have:
                 with step("full free-free modes for the check", progress):
