@@ -154,6 +154,9 @@ def run_reduce(args: argparse.Namespace) -> int:
     if body.static:
         worst = max(body.static, key=lambda s: abs(s.error_pct))
         print(f"static    {len(body.static)} deflections, largest error {worst.error_pct:+.3f} % ({worst.name})")
+        if body.load_labels and "between nodes" in worst.name:
+            print("          (tread harmonics carry the global response to a contact force, not the local "
+                  "deflection under a point load; hold the ring nodes, the default, for that)")
     if body.flexibility is not None:
         print(body.flexibility.summary())
     if body.stress_nodes.size:
