@@ -90,6 +90,7 @@ class FlexibleBody:
     surface_shapes: np.ndarray
     load_labels: tuple[str, ...] = ()
     provenance: Mapping[str, Any] = field(default_factory=dict)
+    invariants: Mapping[str, np.ndarray] | None = None
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -202,6 +203,12 @@ def write_body(body, path: str | Path, mesh_nodes: np.ndarray, compress: bool = 
                 g = f.create_group("three_body")
                 for key, value in body.flexibility.to_json().items():
                     _put(g, key, np.asarray(value, dtype=float))
+            if body.invariants is not None:
+                g = f.create_group("invariants")
+                g.attrs["oe_order"] = "wx^2 wy^2 wz^2 wx*wy wy*wz wx*wz"
+                inv = body.invariants
+                for name in ("ct", "cr", "s", "inertia_first_order", "gr", "ge", "oe"):
+                    _put(g, name, getattr(inv, name), compress)
             g = f.create_group("surface")
             _put(g, "nodes", ids[body.surface_nodes])
             _put(g, "coordinates", mesh_nodes[body.surface_nodes])
@@ -370,6 +377,11 @@ def _read(r: _Reader, f: h5py.File, path: str, version: str) -> FlexibleBody:
     tri = r.get("surface/triangles", (None, 3), "i")
     if tri.size and (tri.min() < 0 or tri.max() >= sn.size):
         raise r.fail("surface/triangles", f"indices outside 0..{sn.size - 1}")
+    invariants = None
+    if "invariants" in f:
+        shapes = {"ct": (3, me), "cr": (3, me), "s": (me, 3, 3), "inertia_first_order": (me, 3, 3),
+                  "gr": (me, 3, 3), "ge": (me, me, 3), "oe": (me, 6)}
+        invariants = MappingProxyType({k: r.get(f"invariants/{k}", shape) for k, shape in shapes.items()})
     loads = tuple(r.get("tread_load_patterns", (None,), "U").tolist()) if "tread_load_patterns" in f else ()
     prov = f["provenance"].attrs
     provenance = MappingProxyType({
@@ -388,4 +400,5 @@ def _read(r: _Reader, f: h5py.File, path: str, version: str) -> FlexibleBody:
         rotating=rotating, check=check, static=static, flexibility=flexibility, surface_nodes=sn,
         surface_coordinates=r.get("surface/coordinates", (sn.size, 3)), surface_triangles=tri,
         surface_shapes=r.get("surface/shapes", (3 * sn.size, m)), load_labels=loads, provenance=provenance,
+        invariants=invariants,
     )

@@ -26,6 +26,7 @@ from .check import DEFAULT_THRESHOLD_PCT, FrequencyCheck, frequency_check
 from .craig_bampton import craig_bampton
 from .inertia_relief import InertiaRelief, frequency_response_modes, unit_loads
 from .interfaces import CoupledModel, Interface, couple, distributing_interface, mesh_interface, parse_interface
+from .invariants import MassInvariants, mass_invariants
 from .labels import mode_labels, node_blocks
 from .rotating import RotatingTerms, rotating_terms
 from .static_checks import StaticPair, WheelsetFlexibility, static_check, wheelset_flexibility
@@ -119,6 +120,7 @@ class ReducedBody:
     surface_nodes: np.ndarray | None = None
     surface_shapes: np.ndarray | None = None  # (3 s, m) float32, every vector at the surface nodes
     parameters: dict = field(default_factory=dict)  # the reduction options, solver and residuals
+    invariants: MassInvariants | None = None  # floating-frame mass invariants of the elastic vectors
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -317,6 +319,8 @@ def reduce_model(
     finally:
         relief.close()
         shifted.free()
+    with step("mass invariants", progress):
+        invariants = mass_invariants(fem.scalar_mass, mesh.nodes, model.T, basis.vectors[:, basis.n_rigid:])
     with step("display surface", progress):
         tri = boundary_triangles(mesh)
         surface_nodes, local = np.unique(tri, return_inverse=True)
@@ -344,7 +348,7 @@ def reduce_model(
         flexibility=flexibility, load_labels=tuple(load_labels),
         node_ids=np.arange(mesh.n_nodes) if mesh.node_ids is None else np.asarray(mesh.node_ids),
         surface_triangles=local.reshape(-1, 3), surface_nodes=surface_nodes, surface_shapes=surface_shapes,
-        parameters=parameters,
+        parameters=parameters, invariants=invariants,
     )
 
 

@@ -1,0 +1,79 @@
+"""Floating-frame mass invariants of a reduced body (the SID set, Wallrapp 1994), from the full
+consistent mass M = M_s (x) I3 and the elastic basis Phi (``theory-notes.md`` section 4).
+
+With x the reference position and phi_j the elastic vectors, all integrals over the body:
+
+- Ct (3, m) = int rho phi_j dV;  Cr (3, m) = int rho x x phi_j dV   (both 0 for an orthogonalised
+  basis: elastic vectors are M-orthogonal to the rigid motions);
+- S (m, 3, 3): S_j[p, r] = int rho x_p phi_j,r dV, the raw first moment each mode carries;
+- inertia_first_order (m, 3, 3): J1_j = int rho [2 (x . phi_j) I - x phi_j^T - phi_j x^T] dV, so that
+  J(q) = J0 + sum_j J1_j q_j + O(q^2) about the frame origin;
+- Gr (m, 3, 3): Gr_j = -2 int rho x~ phi~_j dV = -2 (S_j^T - tr(S_j) I);
+- Ge (m, m, 3): Ge[i, j, k] = 2 int rho e_k . (phi_i x phi_j) dV (so Ge[:, :, k] is skew; for spin
+  about y, Ge[:, :, 1] / 2 = G^T with G of :mod:`reduction.rotating`);
+- Oe (m, 6): the centrifugal generalised force on q_j is -Oe[j] . w with
+  w = (wx^2, wy^2, wz^2, wx wy, wy wz, wx wz) (the SID order); Oe[j] holds the quadratic form
+  int rho [sym(x phi_j^T) - (x . phi_j) I] dV as (xx, yy, zz, 2 xy, 2 yz, 2 xz).
+
+Everything is computed from coupled-DOF vectors a block at a time (u = T q), never from a full copy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from fe.rotating import skew
+
+
+@dataclass(frozen=True, eq=False)
+class MassInvariants:
+    """Mass invariants of the elastic vectors (shapes as in the module docstring), SI units."""
+
+    ct: np.ndarray
+    cr: np.ndarray
+    s: np.ndarray
+    inertia_first_order: np.ndarray
+    gr: np.ndarray
+    ge: np.ndarray
+    oe: np.ndarray
+
+
+def mass_invariants(
+    scalar_mass: sp.spmatrix, coordinates: np.ndarray, T: sp.spmatrix, elastic: np.ndarray, chunk: int = 64
+) -> MassInvariants:
+    """Invariants of ``elastic`` (nq, m) coupled-DOF vectors; positions ``coordinates`` (N, 3), m."""
+    X = np.asarray(coordinates, dtype=float)
+    n_nodes = X.shape[0]
+    Ms = sp.csr_matrix(scalar_mass)
+    MX = np.asarray(Ms @ X)  # (N, 3): int rho N_a x dV
+    ones = np.asarray(Ms.sum(axis=1)).ravel()  # (N,): int rho N_a dV
+    T = sp.csr_matrix(T)
+    m = elastic.shape[1]
+    S = np.empty((m, 3, 3))
+    ct = np.empty((3, m))
+    for start in range(0, m, chunk):
+        U = (T @ elastic[:, start:start + chunk]).reshape(n_nodes, 3, -1)  # (N, 3, c)
+        S[start:start + chunk] = np.einsum("ap,arc->cpr", MX, U)
+        ct[:, start:start + chunk] = np.einsum("a,arc->rc", ones, U)
+    cr = np.stack([S[:, 1, 2] - S[:, 2, 1], S[:, 2, 0] - S[:, 0, 2], S[:, 0, 1] - S[:, 1, 0]])  # int x x phi
+    trace = np.einsum("jpp->j", S)
+    eye = np.eye(3)
+    sym = S + np.transpose(S, (0, 2, 1))
+    J1 = 2 * trace[:, None, None] * eye - sym
+    gr = -2 * (np.transpose(S, (0, 2, 1)) - trace[:, None, None] * eye)
+    quad = 0.5 * sym - trace[:, None, None] * eye
+    oe = np.column_stack([quad[:, 0, 0], quad[:, 1, 1], quad[:, 2, 2],
+                          2 * quad[:, 0, 1], 2 * quad[:, 1, 2], 2 * quad[:, 0, 2]])
+    ge = np.empty((m, m, 3))
+    Tt = T.T.tocsr()
+    for k in range(3):
+        op = sp.kron(Ms, skew(eye[k]), format="csr")
+        for start in range(0, m, chunk):
+            # G_k[i, j] = phi_i^T (M_s (x) e~_k) phi_j = int rho phi_i . (e_k x phi_j) = int rho e_k . (phi_j x phi_i)
+            G = elastic.T @ (Tt @ (op @ (T @ elastic[:, start:start + chunk])))
+            ge[:, start:start + chunk, k] = -2 * G  # 2 int rho e_k . (phi_i x phi_j)
+    ge = 0.5 * (ge - np.transpose(ge, (1, 0, 2)))
+    return MassInvariants(ct, cr, S, J1, gr, ge, oe)
