@@ -64,6 +64,13 @@ def add_reduce_commands(sub: argparse._SubParsersAction) -> None:
     i.add_argument("body", help="flexible-body file (.h5)")
     i.set_defaults(run=run_info)
 
+    e = sub.add_parser("export", help="export a flexible-body file to another tool's format",
+                       description="Export a flexible-body file: vtu (ParaView: display surface with every mode shape).")
+    e.add_argument("body", help="flexible-body file (.h5)")
+    e.add_argument("--to", required=True, choices=("vtu",), help="target format (Exudyn, SID and MBDyn to come)")
+    e.add_argument("-o", "--output", required=True, help="file to write")
+    e.set_defaults(run=run_export)
+
 
 def _rayleigh(text: str | None) -> tuple[float, float] | None:
     if text is None:
@@ -231,4 +238,16 @@ def run_info(args: argparse.Namespace) -> int:
             print(f"... {b.frequencies_hz.size - 40} more up to {b.frequencies_hz[-1]:.1f} Hz")
             break
         print(f"{k:>4}  {f:>13.3f}  {lab}")
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from formats.body_file import read_body
+    from formats.paraview import export_vtu
+
+    if not args.output.endswith(".vtu"):
+        raise InputError("a ParaView export is a .vtu file", "-o", args.output)
+    body = read_body(args.body)
+    names = export_vtu(body, args.output)
+    print(f"wrote {args.output}: {body.surface_nodes.size} surface nodes, {len(names)} mode shapes as point data")
     return 0

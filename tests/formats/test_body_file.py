@@ -138,3 +138,23 @@ def test_an_interrupted_write_leaves_the_old_file(written, monkeypatch):
         write_body(body, path, mesh.nodes)
     assert path.read_bytes() == before
     assert [p.name for p in path.parent.iterdir()] == ["body.h5"]
+
+
+def test_paraview_export_reads_back_with_meshio(written, tmp_path):
+    import meshio
+
+    from wheelflex.cli import main
+
+    _, _, path = written
+    out = tmp_path / "modes.vtu"
+    assert main(["export", str(path), "--to", "vtu", "-o", str(out)]) == 0
+    body = read_body(path)
+    mesh = meshio.read(out)
+    assert mesh.points.shape == (body.surface_nodes.size, 3)
+    modes = [k for k in mesh.point_data if k.startswith("mode_")]
+    assert len(modes) == body.n_vectors - body.n_rigid
+    first = sorted(modes)[0]
+    shapes = np.asarray(body.surface_shapes, dtype=float).reshape(body.surface_nodes.size, 3, -1)
+    assert np.allclose(mesh.point_data[first], shapes[:, :, body.n_rigid])
+    assert first.startswith("mode_01_") and "Hz" in first
+    assert main(["export", str(path), "--to", "vtu", "-o", str(tmp_path / "x.vtk")]) == 2
