@@ -5,7 +5,7 @@ cylindrical component (radial, circumferential, axial) and by circumferential ha
 angle about y. The harmonics are fitted slice by slice along y (and per block), so that the left
 and right wheels turning against each other still count as n = 0 rather than cancelling. Then
 
-- n = 0, circumferential: torsion;  axial: umbrella if the wheels carry it with their rims moving
+- n = 0, circumferential: torsion (gear / disc torsion when a gear or disc carries it);  axial: umbrella if the wheels carry it with their rims moving
   axially against their hubs, else axial;
   radial: radial (breathing);
 - n = 1 with the axle carrying a real share, or the wheels rocking rigidly on it: bending, numbered by frequency (a degenerate pair
@@ -140,8 +140,8 @@ def web_flexing(
 ) -> bool:
     """Do the wheel rims move axially against their hubs (an umbrella mode), rather than with them?
 
-    Compares the mass-weighted mean axial displacement of the outer and inner halves (by radius)
-    of each wheel; the heaviest-moving wheel decides."""
+    Compares the mass-weighted mean axial displacement of the rim (outer 15 % of the radial span)
+    and of the hub at the bore (inner 15 %) of each wheel; the heaviest-moving wheel decides."""
     x = np.asarray(coordinates, dtype=float)
     uy = shape.reshape(-1, 3)[:, 1]
     best, flexing = 0.0, False
@@ -149,9 +149,11 @@ def web_flexing(
         idx = np.flatnonzero(blocks == b)
         r = np.hypot(x[idx, 0], x[idx, 2])
         w = nodal_mass[idx]
-        outer = r > np.median(r)
+        span = r.max() - r.min()
+        outer = r >= r.max() - 0.15 * span  # the rim
+        inner = r <= r.min() + 0.15 * span  # the hub at the bore
         rim = float(w[outer] @ uy[idx][outer] / w[outer].sum())
-        hub = float(w[~outer] @ uy[idx][~outer] / w[~outer].sum())
+        hub = float(w[inner] @ uy[idx][inner] / w[inner].sum())
         size = max(abs(rim), abs(hub))
         if size > best:
             best, flexing = size, abs(rim - hub) > 0.5 * size
@@ -209,7 +211,7 @@ def mode_labels(
         f = float(frequencies_hz[j])
         if n == 0:
             if comp == 1:
-                label = "torsion"
+                label = f"{carrier} torsion" if carrier in ("disc", "gear") else "torsion"
             elif comp == 2:
                 umbrella = carrier == "wheel" and web_flexing(coordinates, blocks, wheel_blocks, elastic[:, j], nodal_mass)
                 label = "umbrella" if umbrella else "axial"
