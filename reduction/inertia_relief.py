@@ -13,6 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from fe.solvers import factorize, free_modes
+from wheelflex.errors import SolverError
 
 from .basis import ReducedBasis, orthogonalise
 
@@ -126,8 +127,6 @@ class InertiaRelief:
                 u = u_new
                 if change < self.tolerance:
                     return u
-            from wheelflex.errors import SolverError
-
             raise SolverError("static solve on the shifted factor did not converge (a mechanism?)")
         u = np.zeros_like(F_bal)
         u[self.free] = self.factor.solve(F_bal[self.free])
@@ -190,8 +189,6 @@ def frequency_response_modes(
         X = X_new
         if change < tolerance:
             return X
-    from wheelflex.errors import SolverError
-
     raise SolverError(f"frequency-response modes did not converge in {max_iterations} steps: the shift "
                       f"{shift:.4g} rad^2/s^2 must lie below the first elastic eigenvalue")
 

@@ -27,6 +27,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from fe.mass_properties import rigid_body_modes
 from fe.mesh import Mesh
 from fe.rotating import skew
 from wheelflex.errors import InputError
@@ -140,8 +141,7 @@ def mesh_interface(mesh: Mesh, name: str, group: str, kind: str, point: np.ndarr
         nodes, weights = surface_weights(mesh, group)
     else:
         nodes, weights = mesh.group_nodes(group), None
-    itf = _make(name, kind, nodes, mesh.nodes, point, weights, group)
-    return Interface(itf.name, itf.kind, itf.nodes, itf.point, itf.weights, group)
+    return _make(name, kind, nodes, mesh.nodes, point, weights, group)
 
 
 def parse_interface(text: str, mesh: Mesh) -> Interface:
@@ -216,22 +216,14 @@ class CoupledModel:
     def rigid_modes(self, coordinates: np.ndarray, origin: np.ndarray = np.zeros(3)) -> np.ndarray:
         """The six rigid-body motions about ``origin`` in q, shape (nq, 6): translations x, y, z,
         then rotations about x, y, z (unit, m and rad)."""
-        x = np.asarray(coordinates, dtype=float) - origin
-        u = np.zeros((x.shape[0], 3, 6))
-        for k in range(3):
-            u[:, k, k] = 1.0
-            u[:, :, 3 + k] = np.cross(np.eye(3)[k], x)
         R = np.zeros((self.T.shape[1], 6))
-        R[:self.free_dofs.size] = u.reshape(-1, 6)[self.free_dofs]
+        R[:self.free_dofs.size] = rigid_body_modes(np.asarray(coordinates, dtype=float), origin)[self.free_dofs]
         for itf in self.interfaces:
             if itf.kind == "nodes":
                 continue
             m = self.interface_dofs[itf.name]
-            p = itf.point - origin
-            for k in range(3):
-                R[m[k], k] = 1.0
-                R[m[:3], 3 + k] = np.cross(np.eye(3)[k], p)
-                R[m[3 + k], 3 + k] = 1.0
+            R[m[:3]] = rigid_body_modes(itf.point[None, :], origin)  # the master point's translation
+            R[m[3:], 3:] = np.eye(3)  # and its rotation
         return R
 
     def support(self, coordinates: np.ndarray) -> np.ndarray:

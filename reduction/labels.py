@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fe.mass_properties import rigid_body_modes
 from fe.mesh import Mesh
 
 #: highest harmonic fitted
@@ -120,12 +121,7 @@ def rigid_share(
         if idx.size < 4:
             continue
         w = nodal_mass[idx]
-        r = x[idx] - (w @ x[idx]) / w.sum()
-        A = np.zeros((idx.size, 3, 6))
-        for k in range(3):
-            A[:, k, k] = 1.0
-            A[:, :, 3 + k] = np.cross(np.eye(3)[k], r)
-        A = A.reshape(-1, 6)
+        A = rigid_body_modes(x[idx], (w @ x[idx]) / w.sum())
         W = np.repeat(w, 3)
         u = U[idx].reshape(-1, U.shape[2])
         G = A.T @ (W[:, None] * A)

@@ -21,7 +21,7 @@ from fe.solvers import factorize, free_modes
 from fe.solvers.eigen import DEFAULT_SHIFT
 from wheelflex.errors import InputError
 
-from .basis import ReducedBasis, projected, orthogonalise
+from .basis import orthogonalise, projected
 from .check import DEFAULT_THRESHOLD_PCT, FrequencyCheck, frequency_check
 from .craig_bampton import craig_bampton
 from .inertia_relief import InertiaRelief, frequency_response_modes, unit_loads
@@ -276,7 +276,8 @@ def reduce_model(
                                       progress=progress, extra_vectors=extra, fmax_hz=fmax_fixed)
             f_valid = options.fmax_hz or float(basis.retained_hz[-1]) / CB_FMAX_FACTOR
         check = None
-        labels = _labels(mesh, materials, model, basis)
+        points = _LabelPoints.of(mesh, materials, model)
+        labels = points.labels(basis.vectors, basis.frequencies_hz, basis.n_rigid)
         if options.check_modes != 0:
             # the full model's modes the body claims to represent: all below f_valid (or a given count)
             # (irm: the retained free modes are those, so no second eigen solve)
@@ -293,7 +294,7 @@ def reduce_model(
                                               progress=progress, method=options.eigen_method, factor=shifted)
             n_check = (int(np.sum(fe_modes.frequencies_hz <= f_valid)) if options.check_modes is None
                        else options.check_modes)
-            fe_labels = _labels(mesh, materials, model, None, fe_modes.shapes[:, :n_check], fe_modes.frequencies_hz[:n_check])
+            fe_labels = points.labels(fe_modes.shapes[:, :n_check], fe_modes.frequencies_hz[:n_check])
             check = frequency_check(fe_modes.frequencies_hz[:n_check], fe_modes.shapes[:, :n_check], basis, model.M,
                                     options.threshold_pct, fe_labels)
         with step("static checks", progress):
@@ -360,15 +361,26 @@ def _stress_modes(mesh, materials, T, vectors, nodes, blocks) -> np.ndarray:
     return stress_modes(mesh, materials, _rows(T, near_nodes) @ vectors, nodes, blocks, vector_nodes=near_nodes)
 
 
-def _labels(mesh, materials, model: CoupledModel, basis: ReducedBasis | None, shapes=None, freqs=None) -> list[str]:
-    """Mode labels from the shapes at the corner nodes (enough to see the kinematics)."""
-    corners = np.unique(mesh.cells[:, :4])
-    mass = lumped_mass(mesh, materials)[0::3][corners]
-    T = _rows(model.T, corners)
-    if basis is not None:
-        return mode_labels(mesh.nodes[corners], node_blocks(mesh)[corners], mesh.block_names, T @ basis.vectors,
-                           basis.frequencies_hz, mass, basis.n_rigid)
-    return mode_labels(mesh.nodes[corners], node_blocks(mesh)[corners], mesh.block_names, T @ shapes, freqs, mass, 0)
+@dataclass(frozen=True, eq=False)
+class _LabelPoints:
+    """What mode labelling needs, gathered once: the corner nodes (enough to see the kinematics),
+    their blocks and lumped masses, and the rows of T that give the shapes there."""
+
+    coordinates: np.ndarray
+    blocks: np.ndarray
+    block_names: tuple[str, ...]
+    mass: np.ndarray
+    T: sp.csr_matrix
+
+    @classmethod
+    def of(cls, mesh: Mesh, materials: Materials, model: CoupledModel) -> "_LabelPoints":
+        corners = np.unique(mesh.cells[:, :4])
+        return cls(mesh.nodes[corners], node_blocks(mesh)[corners], mesh.block_names,
+                   lumped_mass(mesh, materials)[0::3][corners], _rows(model.T, corners))
+
+    def labels(self, vectors: np.ndarray, frequencies_hz: np.ndarray, n_rigid: int = 0) -> list[str]:
+        return mode_labels(self.coordinates, self.blocks, self.block_names, self.T @ vectors, frequencies_hz,
+                           self.mass, n_rigid)
 
 
 def _static_checks(basis, relief, model: CoupledModel, mesh: Mesh, rings: list[TreadRing]) -> list[StaticPair]:

@@ -82,12 +82,32 @@ def _constraints(mesh, specs: list[str]):
     return Constraints(mesh.n_dofs).fix(np.unique(np.concatenate(dofs)))
 
 
+def source_mesh(args: argparse.Namespace, show: bool, command: str):
+    """(mesh, the wheelset's own materials or None) from a mesh file or a wheelset (--preset,
+    --spec, --cad); (None, None) when neither is given."""
+    from fe.mesh import read_mesh
+    from fe.progress import step
+
+    wheelset = args.preset or args.spec or args.cad
+    if wheelset and args.mesh:
+        raise InputError("give a mesh file or a wheelset (--preset, --spec, --cad), not both", command, args.mesh)
+    if wheelset:
+        from .mesh_command import wheelset_mesh
+
+        mesh, materials, *_ = wheelset_mesh(args, show)
+        return mesh, materials
+    if args.mesh:
+        with step(f"reading {args.mesh}", show):
+            return read_mesh(args.mesh), None
+    return None, None
+
+
 def _run_modes(args: argparse.Namespace) -> int:
     import numpy as np
 
     from fe.assembly import assemble
     from fe.mass_properties import mass_properties, rigid_body_modes
-    from fe.mesh import Tet10, elevate_order, read_mesh
+    from fe.mesh import Tet10, elevate_order
     from fe.progress import step
     from fe.solvers import constrained_modes, free_modes
     from fe.solvers.linear import default_solver
@@ -95,15 +115,8 @@ def _run_modes(args: argparse.Namespace) -> int:
     show = (args.progress or sys.stderr.isatty()) and not args.quiet
     if args.n_modes < 1:
         raise InputError(f"must be at least 1, got {args.n_modes}", "-n")
-    wheelset = args.preset or args.spec or args.cad
-    named_materials = None
-    if wheelset and args.mesh:
-        raise InputError("give a mesh file or a wheelset (--preset, --spec, --cad), not both", "wheelflex modes", args.mesh)
-    if wheelset:
-        from .mesh_command import wheelset_mesh
-
-        mesh, named_materials, *_ = wheelset_mesh(args, show)
-    elif args.mesh is None:
+    mesh, named_materials = source_mesh(args, show, "wheelflex modes")
+    if mesh is None:
         from meshes.primitives import cylinder
 
         size = 0.04 if args.size is None else args.size
@@ -111,9 +124,7 @@ def _run_modes(args: argparse.Namespace) -> int:
             raise InputError(f"must be positive, got {size}", "--size")
         with step("meshing the built-in cylinder", show):
             mesh = cylinder(size=size, order=args.order or 2)
-    else:
-        with step(f"reading {args.mesh}", show):
-            mesh = read_mesh(args.mesh)
+    elif args.mesh:
         if args.order == 2:
             mesh = elevate_order(mesh)
         elif args.order == 1 and mesh.element is Tet10:

@@ -99,11 +99,10 @@ def _shift(text: str | None) -> float | str | None:
 
 def run_reduce(args: argparse.Namespace) -> int:
     from fe.assembly import assemble
-    from fe.mesh import read_mesh
     from fe.progress import step
     from reduction.pipeline import ReductionOptions, reduce_model
 
-    from .cli import _materials
+    from .cli import _materials, source_mesh
 
     show = (args.progress or sys.stderr.isatty()) and not args.quiet
     if not args.output.endswith(".h5"):
@@ -124,18 +123,8 @@ def run_reduce(args: argparse.Namespace) -> int:
         rayleigh=_rayleigh(args.rayleigh), rotating=not args.no_rotating, solver=args.solver,
         frequency_response=_shift(args.frequency_response),
     )
-    wheelset = args.preset or args.spec or args.cad
-    known = None
-    if wheelset and args.mesh:
-        raise InputError("give a mesh file or a wheelset (--preset, --spec, --cad), not both", "wheelflex reduce", args.mesh)
-    if wheelset:
-        from .mesh_command import wheelset_mesh
-
-        mesh, known, *_ = wheelset_mesh(args, show)
-    elif args.mesh:
-        with step(f"reading {args.mesh}", show):
-            mesh = read_mesh(args.mesh)
-    else:
+    mesh, known = source_mesh(args, show, "wheelflex reduce")
+    if mesh is None:
         raise InputError("give a mesh file or a wheelset (--preset, --spec, --cad)", "wheelflex reduce", "mesh")
     materials = _materials(args.material, mesh.block_names, known)
     with step(f"assembling {mesh.n_dofs} DOFs", show):
