@@ -1,7 +1,9 @@
 """Benchmark: 60 free-free modes of a Tet10 wheelset-like body at about 0.33 M and 1.1 M DOF.
 
 Contenders, each in its own process on the same mesh (so each peak memory is its own):
-- wheelflex: block shift-invert Lanczos, PARDISO factor, block solves, rigid modes deflated;
+- wheelflex (``block``, the default): block shift-invert Lanczos on a single-precision PARDISO
+  factor, then Rayleigh-Ritz/Davidson refinement with the true K and M, rigid modes deflated;
+- wheelflex in double precision (``block-double``): the same Lanczos on a double factor;
 - arpack+pardiso: scipy ``eigsh`` on the same PARDISO factor, one solve per Lanczos vector;
 - scipy default: ``eigsh(K, M=M, sigma=...)`` with its own SuperLU factorisation, run only where
   it fits in memory (it exceeded 15 GiB at 0.33 M DOF on this machine).
@@ -42,8 +44,10 @@ if method == "scipy-default":
     solver = "superlu (scipy default)"
     timings = {{}}
 else:
-    kw = dict(rigid_modes=rigid_body_modes(mesh.nodes)) if method == "block" else {{}}
-    modes = free_modes(fem.K, fem.M, {n}, method=method, **kw)
+    kw = dict(rigid_modes=rigid_body_modes(mesh.nodes)) if method.startswith("block") else {{}}
+    if method == "block-double":
+        kw["precision"] = "double"
+    modes = free_modes(fem.K, fem.M, {n}, method=method.split("-")[0], **kw)
     freqs, n_solves, solver, timings = modes.frequencies_hz, modes.n_solves, modes.solver, modes.timings
 t = time.perf_counter() - t0
 print(json.dumps({{"seconds": t, "peak_gib": peak_gib(), "n_dofs": mesh.n_dofs, "n_solves": n_solves,
@@ -57,7 +61,7 @@ def main() -> None:
     parser.add_argument("--scipy-default-size", type=float, default=0.035, help="size at which scipy's default runs")
     args = parser.parse_args()
     cases = []
-    plan = [(float(s), ["block", "arpack"]) for s in args.sizes.split(",")]
+    plan = [(float(s), ["block", "block-double", "arpack"]) for s in args.sizes.split(",")]
     plan.append((args.scipy_default_size, ["block", "scipy-default"]))
     for size, methods in plan:
         path = wheelset_like_mesh(size, mesh_path(size))

@@ -7,6 +7,18 @@ a free body and the Cholesky-type factorisation applies; rigid-body modes then c
 lowest eigenvalues, near zero, and are reported separately. A free body must show exactly six of
 them: more means a mechanism or parts that are not connected, fewer a body that is held somewhere.
 Modes are mass-normalised (phi^T M phi = 1) with a fixed sign (the largest component positive).
+
+Precision: a free body whose rigid modes are given is solved in mixed precision by default
+(PARDISO): the Lanczos search runs on a single-precision factor, about half the time and memory
+of a double one, and :func:`fe.solvers.refinement.rayleigh_ritz_refinement` then makes the pairs
+exact with the true K and M (Davidson steps until no eigenvalue moves by more than 1e-5; the
+frequencies then agree with a double-precision solve to about 1e-9, while the vectors keep a
+relative residual ||K phi - omega^2 M phi|| / ||K phi|| of about 5e-6 against 1.6e-8 for the double
+solve, measured on the test cylinder: enough for a reduction basis, which is orthogonalised again,
+not for residual-sensitive uses, which should ask for 'double'). The single factor needs a
+better-conditioned matrix, so its shift is at least MIXED_SHIFT_SCALE * mean(diag K / diag M)
+below zero (about 30 Hz for a steel wheelset at 1 M DOF). ``precision='double'`` gives the plain
+double-precision solve.
 """
 
 from __future__ import annotations
@@ -23,13 +35,23 @@ from wheelflex.errors import SolverError
 from ..progress import counter
 from .constraints import Constraints
 from .block_lanczos import block_lanczos, m_orthonormalise
-from .linear import factorize
+from .linear import default_solver, factorize
+from .refinement import rayleigh_ritz_refinement
 from .static import reduce_system
 
 #: default shift: -(2 pi * 1 Hz)^2, rad^2/s^2
 DEFAULT_SHIFT = -((2.0 * np.pi * 1.0) ** 2)
 #: an eigenvalue below this fraction of mean(diag K / diag M) counts as a rigid-body mode
 RIGID_TOLERANCE = 1e-9
+#: mixed precision: |shift| >= this times mean(diag K / diag M), which keeps the single-precision
+#: factor's relative residual near 0.03 (measured: 0.033 at 1.1 M DOF, cond ~ 1/this)
+MIXED_SHIFT_SCALE = 1e-8
+#: mixed precision: Lanczos residual tolerance on the approximate operator (refinement does the rest)
+MIXED_LANCZOS_TOL = 1e-4
+#: mixed precision: largest relative eigenvalue change in the last refinement step. The first step
+#: moves the eigenvalues by the error of the first projection (2e-6 at 1.1 M DOF), and what is left
+#: after it is far smaller (7e-10 at 1.1 M DOF, 1e-10 at 0.33 M, against a double-precision solve)
+MIXED_REFINEMENT_TOL = 1e-5
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,6 +142,41 @@ def _shift_invert(
     return vals[order], vecs[:, order], factor.name, count
 
 
+def _mixed_shift_invert(
+    K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, progress: bool, deflate: np.ndarray, timings: dict,
+    zero_level: float, required: bool,
+) -> tuple[np.ndarray, np.ndarray, str, int, float] | None:
+    """The k lowest eigenpairs outside ``deflate``: single-precision Lanczos, exact refinement.
+
+    Returns eigenvalues, vectors, solver name, solves and the shift used; or None where the
+    single-precision factorisation breaks down (a pivot lost to rounding in a badly conditioned
+    matrix, as with stiff multipoint couplings) and ``required`` is False: then the caller
+    solves in double precision."""
+    n = K.shape[0]
+    guard = min(max(4, k // 6), n - k - deflate.shape[1] - 1)
+    sigma = min(sigma, -MIXED_SHIFT_SCALE * float(np.mean(K.diagonal() / M.diagonal())))
+    t0 = time.perf_counter()
+    try:
+        factor = factorize((K - sigma * M).tocsr(), spd=True, solver="pardiso", precision="single")
+    except SolverError:
+        if required:
+            raise
+        return None
+    t1 = time.perf_counter()
+    timings["factorisation"] = t1 - t0
+    bar = counter("eigen solves", "solve", progress)
+    try:
+        _, vecs, count = block_lanczos(factor.solve, M, k + guard, sigma, tol=MIXED_LANCZOS_TOL,
+                                       on_block=bar.update, deflate=deflate, timings=timings)
+        vals, vecs, more = rayleigh_ritz_refinement(K, M, vecs, factor.solve, k, deflate, MIXED_REFINEMENT_TOL,
+                                                    zero_level=zero_level, on_block=bar.update, timings=timings)
+        timings["iteration"] = time.perf_counter() - t1
+    finally:
+        bar.close()
+        factor.free()
+    return vals, vecs, "pardiso (single-precision search, exact refinement)", count + more, sigma
+
+
 def _arpack(K, M, k, sigma, factor, bar) -> tuple[np.ndarray, np.ndarray, int]:
     n = K.shape[0]
     count = [0]
@@ -160,6 +217,7 @@ def free_modes(
     method: str = "block",
     rigid_modes: np.ndarray | None = None,
     factor=None,
+    precision: str = "auto",
 ) -> Modes:
     """The lowest ``n_modes`` elastic modes of an unsupported body, and its rigid-body modes.
 
@@ -183,6 +241,9 @@ def free_modes(
     factor
         A factorisation of K - shift M to use (and leave alive) instead of making one, so that a
         caller can share it with other solves (:class:`reduction.inertia_relief.InertiaRelief`).
+    precision
+        'mixed' (single-precision search, exact refinement; PARDISO, block method, rigid modes
+        given, no ``factor``), 'double', or 'auto': mixed where it applies, else double.
 
     Raises
     ------
@@ -192,6 +253,13 @@ def free_modes(
     """
     if shift >= 0:
         raise ValueError("the shift of a free-free solve must be negative")
+    if precision not in ("auto", "mixed", "double"):
+        raise ValueError(f"unknown precision {precision!r} (auto, mixed, double)")
+    mixed_applies = (factor is None and rigid_modes is not None and method == "block"
+                     and (solver or default_solver()) == "pardiso")
+    if precision == "mixed" and not mixed_applies:
+        raise ValueError("mixed precision needs PARDISO, the block method, rigid_modes and no given factor")
+    mixed = precision == "mixed" or (precision == "auto" and mixed_applies)
     timings: dict = {}
     threshold = rigid_threshold(K, M, rigid_tolerance)
     if rigid_modes is not None and method == "block":
@@ -203,9 +271,18 @@ def free_modes(
                 "the rigid-body modes have strain energy: the body is held somewhere "
                 f"(largest omega^2 {np.abs(energy).max():.3g} rad^2/s^2)"
             )
-        vals, vecs, name, count = _shift_invert(
-            K, M, n_modes, shift, solver, progress, method, deflate=X, timings=timings, factor=factor
-        )
+        result = None
+        if mixed:
+            if n_modes >= K.shape[0] - X.shape[1] - 1:
+                raise SolverError(f"{n_modes} modes requested but the model has only {K.shape[0]} free DOFs")
+            result = _mixed_shift_invert(K, M, n_modes, shift, progress, X, timings, threshold,
+                                         required=precision == "mixed")
+        if result is not None:
+            vals, vecs, name, count, shift = result
+        else:
+            vals, vecs, name, count = _shift_invert(
+                K, M, n_modes, shift, solver, progress, method, deflate=X, timings=timings, factor=factor
+            )
         vals = np.concatenate([energy, vals])
         vecs = np.hstack([X, vecs])
         k = n_modes + X.shape[1]

@@ -5,6 +5,15 @@ machine it factors a 0.33 M-DOF Tet10 K - sigma M in 9 s against 95 s for the be
 and solves a block of right-hand sides 4-5x cheaper per vector than one at a time. It is called
 directly with the SPD matrix type (mtype 2, upper triangle, zero-based) and the factor is reused
 for every solve; pypardiso's own ``spsolve`` would do an unsymmetric LU and re-analyse each call.
+MKL's variable-block (VBSR) input form (iparm[36] < 0) halves the analysis time at 1.1 M DOF
+(11 s to 5 s) but failed here with error -2 in block solves of an RBE3-coupled matrix, so it is
+not used.
+
+A PARDISO factor can also be made in single precision (``precision='single'``): at 1.1 M DOF it
+took 32 s and 3.5 GB against 53 s and 7.3 GB in double, but its solves are only good to a few
+per cent (relative residual 0.03 for K + (2 pi 20 Hz)^2 M), so it serves as a preconditioner or
+as the operator of a search whose results are then made exact with the true matrices
+(:func:`fe.solvers.refinement.rayleigh_ritz_refinement`), never as a plain solver.
 Without MKL (not x86_64), scipy's SuperLU with a symmetric ordering is used.
 """
 
@@ -26,6 +35,7 @@ class Factorization(Protocol):
 
     name: str
     n: int
+    precision: str
 
     def solve(self, b: np.ndarray) -> np.ndarray: ...
 
@@ -73,24 +83,29 @@ class PardisoFactorization:
 
     name = "pardiso"
 
-    def __init__(self, A: sp.spmatrix, spd: bool = True) -> None:
+    def __init__(self, A: sp.spmatrix, spd: bool = True, precision: str = "double") -> None:
         self._lib = _mkl_pardiso()
         if self._lib is None:
             raise SolverError("MKL PARDISO is not available (install pypardiso)")
+        if precision not in ("double", "single"):
+            raise ValueError(f"unknown precision {precision!r} (double, single)")
+        self.precision = precision
+        self._dtype = np.float64 if precision == "double" else np.float32
         U = upper_triangle(sp.csr_matrix(A, dtype=np.float64))
         self.n = U.shape[0]
         if np.any(np.diff(U.indptr) == 0):
             raise SolverError("matrix has an empty row: a DOF with no stiffness (unconnected node?)")
-        self._data = np.ascontiguousarray(U.data)
+        self._data = np.ascontiguousarray(U.data, dtype=self._dtype)
         self._indptr = U.indptr.astype(np.int32)
         self._indices = U.indices.astype(np.int32)
         self.mtype = 2 if spd else -2
         self._pt = np.zeros(64, dtype=np.int64)
         self._iparm = np.zeros(64, dtype=np.int32)
         self._iparm[0] = 1  # use the values below, defaults elsewhere
-        self._iparm[1] = 2  # nested-dissection ordering (METIS)
+        self._iparm[1] = 3  # nested-dissection ordering (METIS, OpenMP-parallel)
         self._iparm[9] = 8  # pivot perturbation 1e-8 (only used for indefinite matrices)
         self._iparm[17] = -1  # report the number of non-zeros in the factor
+        self._iparm[27] = 0 if precision == "double" else 1
         self._iparm[34] = 1  # zero-based indices
         self._factored = False
         self._call(12, np.zeros((self.n, 1)))
@@ -101,13 +116,18 @@ class PardisoFactorization:
         """Non-zeros in the Cholesky/LDL' factor."""
         return int(self._iparm[17])
 
+    @property
+    def factor_bytes(self) -> int:
+        """Memory PARDISO holds for the numerical factor, bytes."""
+        return 1024 * int(self._iparm[16])
+
     def _call(self, phase: int, b: np.ndarray) -> np.ndarray:
-        b = np.asfortranarray(b, dtype=np.float64)
+        b = np.asfortranarray(b, dtype=self._dtype)
         x = np.zeros_like(b)
         nrhs = 1 if b.ndim == 1 else b.shape[1]
         err = ctypes.c_int32(0)
         i32 = ctypes.POINTER(ctypes.c_int32)
-        f64 = ctypes.POINTER(ctypes.c_double)
+        f64 = ctypes.POINTER(ctypes.c_double)  # a pointer only: the data are float32 if iparm[27] = 1
         self._lib(
             self._pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
             ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(1)),
@@ -127,7 +147,7 @@ class PardisoFactorization:
     def solve(self, b: np.ndarray) -> np.ndarray:
         if not self._factored:
             raise SolverError("factorisation was freed")
-        return np.ascontiguousarray(self._call(33, b))
+        return np.ascontiguousarray(self._call(33, b), dtype=np.float64)
 
     def free(self) -> None:
         """Release MKL's memory for this factor."""
@@ -146,6 +166,7 @@ class SuperLUFactorization:
     """scipy SuperLU with the symmetric-mode ordering (the fastest SuperLU setting for K - sigma M)."""
 
     name = "superlu"
+    precision = "double"
 
     def __init__(self, A: sp.spmatrix, spd: bool = True) -> None:
         self.n = A.shape[0]
@@ -166,7 +187,8 @@ class SuperLUFactorization:
         self._lu = None
 
 
-def factorize(A: sp.spmatrix, spd: bool = True, solver: str | None = None) -> Factorization:
+def factorize(A: sp.spmatrix, spd: bool = True, solver: str | None = None,
+              precision: str = "double") -> Factorization:
     """Factorise a symmetric sparse matrix.
 
     Parameters
@@ -177,10 +199,14 @@ def factorize(A: sp.spmatrix, spd: bool = True, solver: str | None = None) -> Fa
         Use the Cholesky-type path (PARDISO mtype 2); else symmetric indefinite LDL' (mtype -2).
     solver
         'pardiso', 'superlu', or None for :func:`default_solver`.
+    precision
+        'double', or 'single' for an approximate factor (PARDISO only; see the module notes).
     """
     name = solver or default_solver()
     if name == "pardiso":
-        return PardisoFactorization(A, spd)
+        return PardisoFactorization(A, spd, precision)
+    if precision != "double":
+        raise ValueError(f"{name} has no {precision}-precision factorisation")
     if name == "superlu":
         return SuperLUFactorization(A, spd)
     raise ValueError(f"unknown solver {name!r} (available: {', '.join(available_solvers())})")

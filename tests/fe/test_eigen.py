@@ -66,3 +66,28 @@ def test_non_convergence_is_a_clear_error():
     solve = lambda B: B / (np.linspace(1.0, 2.0, n) + 1.0)[:, None]
     with pytest.raises(SolverError, match="did not converge"):
         block_lanczos(solve, M, 30, -1.0, block_size=2, max_dim=20)
+
+
+def test_mixed_precision_search_gives_the_double_precision_modes(cylinder_model):
+    """Single-precision PARDISO factor for the Lanczos search, then Rayleigh-Ritz refinement with
+    exact K and M: the frequencies are those of the all-double solve to 1e-9, the vectors
+    M-orthonormal and with relative residuals below 1e-5 (measured 4.4e-6; double 1.6e-8)."""
+    pytest.importorskip("pypardiso")
+    rigid = rigid_body_modes(cylinder_model.mesh.nodes)
+    mixed = free_modes(cylinder_model.K, cylinder_model.M, 20, rigid_modes=rigid, precision="mixed")
+    double = free_modes(cylinder_model.K, cylinder_model.M, 20, rigid_modes=rigid, precision="double")
+    assert "single" in mixed.solver and "single" not in double.solver
+    assert np.allclose(mixed.frequencies_hz, double.frequencies_hz, rtol=1e-9, atol=0)
+    M = cylinder_model.M
+    assert np.abs(mixed.shapes.T @ (M @ mixed.shapes) - np.eye(20)).max() < 1e-9
+    overlap = mixed.shapes.T @ (M @ double.shapes)
+    assert np.allclose(np.abs(np.linalg.svd(overlap, compute_uv=False)), 1.0, atol=1e-6)
+    residual = cylinder_model.K @ mixed.shapes - (M @ mixed.shapes) * (2 * np.pi * mixed.frequencies_hz) ** 2
+    assert np.abs(residual).max() < 1e-5 * np.abs(cylinder_model.K @ mixed.shapes).max()
+
+
+def test_mixed_precision_where_it_does_not_apply_is_refused(cylinder_model):
+    with pytest.raises(ValueError, match="mixed precision needs"):
+        free_modes(cylinder_model.K, cylinder_model.M, 4, precision="mixed")  # no rigid modes to deflate
+    with pytest.raises(ValueError, match="unknown precision"):
+        free_modes(cylinder_model.K, cylinder_model.M, 4, precision="half")

@@ -50,7 +50,8 @@ def test_solvers_agree(cylinder_model, solver):
     assert np.abs(other.u - reference.u).max() < 1e-10 * np.abs(reference.u).max()
     a = free_modes(cylinder_model.K, cylinder_model.M, 6, solver=solver)
     b = free_modes(cylinder_model.K, cylinder_model.M, 6, solver="superlu")
-    assert np.allclose(a.frequencies_hz, b.frequencies_hz, rtol=1e-9)  # ARPACK round-off, not the solver
+    # an undeflated solve has a rounding floor eps / |sigma| near 1e-9 relative here, whatever the solver
+    assert np.allclose(a.frequencies_hz, b.frequencies_hz, rtol=5e-9)
 
 
 def test_several_load_cases_at_once(cylinder_model):

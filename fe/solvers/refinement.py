@@ -1,0 +1,139 @@
+"""Exact eigenpairs from approximate ones: Rayleigh-Ritz with the true K and M, then Davidson steps.
+
+Why: a shift-invert search run on a single-precision factor of K - sigma M (half the time and
+memory of a double one) finds a subspace that holds the wanted modes almost as well as an exact
+one, but its own Ritz values are off by about a per cent. Projecting the true K and M onto that
+subspace (Rayleigh-Ritz) gives eigenvalues good to about 1e-7 at once; each Davidson step then
+adds the corrections t_i = P (K x_i - theta_i M x_i), P the approximate inverse, and projects
+again. The residuals are formed with the true matrices, so the fixed point is the exact
+eigenproblem whatever the accuracy of P (which only sets the speed). Measured on a 0.33 M-DOF
+wheelset, 60 modes: 1.7e-7 after the first projection, 1e-10 after one step.
+
+Converged means that no wanted eigenvalue moved by more than ``tol`` (relative) in the last
+step: with the steps' quadratic convergence, the error left is far below the last change.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from wheelflex.errors import SolverError
+
+from .block_lanczos import m_orthonormalise_gram
+from .dense import tall_matmul, tall_subtract
+from .products import block_product
+
+
+def _project_out(T: np.ndarray, bases: list[tuple[np.ndarray, np.ndarray]]) -> None:
+    """T -= B (MB)^T T for each M-orthonormal pair (B, MB), twice (classical Gram-Schmidt, repeated)."""
+    for _ in range(2):
+        for B, MB in bases:
+            if B.shape[1]:
+                tall_subtract(T, B, MB.T @ T)
+
+
+def _combine(A: np.ndarray, B: np.ndarray, YA: np.ndarray, YB: np.ndarray) -> np.ndarray:
+    """A YA + B YB for tall A, B."""
+    out = tall_matmul(A, YA)
+    tall_subtract(out, B, -YB)
+    return out
+
+
+def rayleigh_ritz_refinement(
+    K: sp.spmatrix,
+    M: sp.spmatrix,
+    X: np.ndarray,
+    solve: Callable[[np.ndarray], np.ndarray],
+    n_wanted: int,
+    deflate: np.ndarray | None = None,
+    tol: float = 1e-6,
+    max_steps: int = 8,
+    zero_level: float = 0.0,
+    on_block: Callable[[int], None] | None = None,
+    timings: dict | None = None,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Lowest ``n_wanted`` eigenpairs of K x = lambda M x from approximate eigenvectors X.
+
+    Parameters
+    ----------
+    K, M : sparse matrices, shape (n, n)
+        Stiffness (N/m) and mass (kg).
+    X : ndarray, shape (n, m)
+        Approximate eigenvectors, m >= n_wanted; the m - n_wanted beyond the wanted ones are
+        guard vectors that speed up the highest wanted pairs.
+    solve
+        Applies an approximation of (K - sigma M)^-1 to a block (n, b), sigma below the wanted
+        eigenvalues.
+    deflate : ndarray (n, r), optional
+        M-orthonormal vectors kept out of the search (the rigid-body modes of a free body).
+    tol
+        Largest relative change of a wanted eigenvalue in the last step.
+    max_steps
+        Davidson steps before giving up with a :class:`SolverError`.
+    zero_level
+        Eigenvalues below this (rad^2/s^2) count as zero, their change as absolute against it (the
+        extra rigid modes of a mechanism have no relative accuracy).
+    on_block
+        Called with the number of right-hand sides of each solve (progress display).
+    timings
+        Filled with 'refinement_steps' and 'refinement' (seconds).
+
+    Returns
+    -------
+    eigenvalues : ndarray (n_wanted,)
+        lambda, rad^2/s^2, ascending.
+    vectors : ndarray (n, n_wanted)
+        M-orthonormal eigenvectors.
+    n_solves : int
+        Right-hand sides solved.
+    """
+    t0 = time.perf_counter()
+    K, M = block_product(K), block_product(M)
+    m = X.shape[1]
+    if m < n_wanted:
+        raise ValueError(f"{m} start vectors for {n_wanted} wanted eigenpairs")
+    D = np.zeros((X.shape[0], 0)) if deflate is None else np.asarray(deflate, dtype=float)
+    MD = M @ D if D.shape[1] else D
+    X = np.array(X, dtype=float)
+    _project_out(X, [(D, MD)])
+    X, MX = m_orthonormalise_gram(X, M @ X)
+    KX = K @ X
+    theta, Y = np.linalg.eigh(0.5 * (X.T @ KX + KX.T @ X))
+    X, KX, MX = tall_matmul(X, Y), tall_matmul(KX, Y), tall_matmul(MX, Y)
+    n_solves = 0
+    change = np.inf
+    for step in range(1, max_steps + 1):
+        T = solve(KX - MX * theta)
+        n_solves += T.shape[1]
+        if on_block is not None:
+            on_block(T.shape[1])
+        _project_out(T, [(D, MD), (X, MX)])
+        T, MT = m_orthonormalise_gram(T, M @ T)
+        KT = K @ T
+        # the pencil on the M-orthonormal basis [X, T]: X^T K X = diag(theta), X^T K T = (K X)^T T
+        XKT = KX.T @ T
+        H = np.block([[np.diag(theta), XKT], [XKT.T, 0.5 * (T.T @ KT + KT.T @ T)]])
+        new_theta, Y = np.linalg.eigh(H)
+        new_theta, Y = new_theta[:m], Y[:, :m]
+        m_old = X.shape[1]
+        X, KX, MX = (_combine(A, B, Y[:m_old], Y[m_old:]) for A, B in ((X, T), (KX, KT), (MX, MT)))
+        del T, KT, MT
+        scale = np.maximum(np.abs(new_theta[:n_wanted]), max(zero_level, 1e-12 * np.abs(new_theta).max()))
+        change = np.abs(new_theta[:n_wanted] - theta[:n_wanted]) / scale
+        theta = new_theta
+        if timings is not None:
+            timings.setdefault("refinement_changes", []).append(float(change.max()))
+        if change.max() <= tol:
+            break
+    else:
+        raise SolverError(
+            f"eigen refinement did not converge in {max_steps} steps: largest relative eigenvalue change "
+            f"{change.max():.1e}, tolerance {tol:.0e}"
+        )
+    if timings is not None:
+        timings.update(refinement_steps=step, refinement=time.perf_counter() - t0)
+    return theta[:n_wanted], X[:, :n_wanted], n_solves
