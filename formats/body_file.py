@@ -91,6 +91,7 @@ class FlexibleBody:
     load_labels: tuple[str, ...] = ()
     provenance: Mapping[str, Any] = field(default_factory=dict)
     invariants: Mapping[str, np.ndarray] | None = None
+    full_field: Mapping[str, np.ndarray] | None = None
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -207,8 +208,25 @@ def write_body(body, path: str | Path, mesh_nodes: np.ndarray, compress: bool = 
                 g = f.create_group("invariants")
                 g.attrs["oe_order"] = "wx^2 wy^2 wz^2 wx*wy wy*wz wx*wz"
                 inv = body.invariants
-                for name in ("ct", "cr", "s", "inertia_first_order", "gr", "ge", "oe"):
+                for name in ("ct", "cr", "s", "inertia_first_order", "gr", "ge", "oe", "shape_shape"):
                     _put(g, name, getattr(inv, name), compress)
+            full = getattr(body, "full_field", None)
+            if full is not None:
+                g = f.create_group("full_field")
+                _put(g, "nodes", ids)
+                _put(g, "coordinates", mesh_nodes, compress)
+                _put(g, "cells", full.cells, compress)
+                _put(g, "shapes", full.shapes, True)
+                _put(g, "stress_modes", full.stress_modes, True)
+                for name, A in (("scalar_mass", full.scalar_mass), ("stiffness", full.stiffness)):
+                    if A is not None:
+                        h = g.create_group(name)
+                        h.attrs["shape"] = np.asarray(A.shape, dtype=np.int64)
+                        A = A.tocsr()
+                        A.sort_indices()
+                        _put(h, "data", A.data, True)
+                        _put(h, "indices", A.indices.astype(np.int64), True)
+                        _put(h, "indptr", A.indptr.astype(np.int64), True)
             g = f.create_group("surface")
             _put(g, "nodes", ids[body.surface_nodes])
             _put(g, "coordinates", mesh_nodes[body.surface_nodes])
@@ -305,6 +323,21 @@ def read_body(path: str | Path) -> FlexibleBody:
             raise FormatError(f"inconsistent file ({err.__class__.__name__}: {err})", path) from None
 
 
+def _read_csr(r: _Reader, name: str, n: int):
+    """A stored CSR matrix (n, n), checked: row pointers, column indices in range, finite values."""
+    import scipy.sparse as sp
+
+    indptr = r.get(name + "/indptr", (n + 1,), "i")
+    if indptr[0] != 0 or np.any(np.diff(indptr) < 0):
+        raise r.fail(name + "/indptr", "not non-decreasing from 0")
+    indices = r.get(name + "/indices", (int(indptr[-1]),), "i")
+    if indices.size and (indices.min() < 0 or indices.max() >= n):
+        raise r.fail(name + "/indices", f"column indices outside 0..{n - 1}")
+    data = r.get(name + "/data", (int(indptr[-1]),))
+    A = sp.csr_matrix((data, indices, indptr), shape=(n, n))
+    return A
+
+
 def _read(r: _Reader, f: h5py.File, path: str, version: str) -> FlexibleBody:
     eig = r.get("modes/eigenvalues", (None,))
     m = eig.size
@@ -380,8 +413,25 @@ def _read(r: _Reader, f: h5py.File, path: str, version: str) -> FlexibleBody:
     invariants = None
     if "invariants" in f:
         shapes = {"ct": (3, me), "cr": (3, me), "s": (me, 3, 3), "inertia_first_order": (me, 3, 3),
-                  "gr": (me, 3, 3), "ge": (me, me, 3), "oe": (me, 6)}
+                  "gr": (me, 3, 3), "ge": (me, me, 3), "oe": (me, 6), "shape_shape": (me, me, 3, 3)}
         invariants = MappingProxyType({k: r.get(f"invariants/{k}", shape) for k, shape in shapes.items()})
+    full_field = None
+    if "full_field" in f:
+        nf = r.get("full_field/nodes", (None,), "i")
+        cells = r.get("full_field/cells", (None, None), "i")
+        if cells.shape[1] not in (4, 10):
+            raise r.fail("full_field/cells", f"{cells.shape[1]} nodes per element, expected 4 or 10")
+        if cells.size and (cells.min() < 0 or cells.max() >= nf.size):
+            raise r.fail("full_field/cells", f"indices outside 0..{nf.size - 1}")
+        full_field = {
+            "nodes": nf, "coordinates": r.get("full_field/coordinates", (nf.size, 3)), "cells": cells,
+            "shapes": r.get("full_field/shapes", (3 * nf.size, m)),
+            "stress_modes": r.get("full_field/stress_modes", (nf.size, 6, m)),
+        }
+        for name, n in (("scalar_mass", nf.size), ("stiffness", 3 * nf.size)):
+            if f"full_field/{name}" in f:
+                full_field[name] = _read_csr(r, f"full_field/{name}", n)
+        full_field = MappingProxyType(full_field)
     loads = tuple(r.get("tread_load_patterns", (None,), "U").tolist()) if "tread_load_patterns" in f else ()
     prov = f["provenance"].attrs
     provenance = MappingProxyType({
@@ -400,5 +450,5 @@ def _read(r: _Reader, f: h5py.File, path: str, version: str) -> FlexibleBody:
         rotating=rotating, check=check, static=static, flexibility=flexibility, surface_nodes=sn,
         surface_coordinates=r.get("surface/coordinates", (sn.size, 3)), surface_triangles=tri,
         surface_shapes=r.get("surface/shapes", (3 * sn.size, m)), load_labels=loads, provenance=provenance,
-        invariants=invariants,
+        invariants=invariants, full_field=full_field,
     )

@@ -11,6 +11,10 @@ With x the reference position and phi_j the elastic vectors, all integrals over 
 - Gr (m, 3, 3): Gr_j = -2 int rho x~ phi~_j dV = -2 (S_j^T - tr(S_j) I);
 - Ge (m, m, 3): Ge[i, j, k] = 2 int rho e_k . (phi_i x phi_j) dV (so Ge[:, :, k] is skew; for spin
   about y, Ge[:, :, 1] / 2 = G^T with G of :mod:`reduction.rotating`);
+- shape_shape (m, m, 3, 3): P[i, j, p, r] = int rho phi_i,p phi_j,r dV, the second-order term (MBSim's
+  "shape function shape function integral"); Me = tr P (identity for a mass-normalised basis),
+  Ge[:, :, k] = 2 eps_kpr P[:, :, p, r], and the inertia tensor to second order is
+  J(q) = J0 + sum_j J1_j q_j + sum_ij q_i q_j (tr(P_ij) I - P_ij)  (``inertia_second_order``);
 - Oe (m, 6): the centrifugal generalised force on q_j is -Oe[j] . w with
   w = (wx^2, wy^2, wz^2, wx wy, wy wz, wx wz) (the SID order); Oe[j] holds the quadratic form
   int rho [sym(x phi_j^T) - (x . phi_j) I] dV as (xx, yy, zz, 2 xy, 2 yz, 2 xz).
@@ -25,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from fe.rotating import skew
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,6 +42,13 @@ class MassInvariants:
     gr: np.ndarray
     ge: np.ndarray
     oe: np.ndarray
+    shape_shape: np.ndarray
+
+    def inertia_second_order(self) -> np.ndarray:
+        """J2 (m, m, 3, 3), kg m^2: J(q) = J0 + sum_j J1_j q_j + sum_ij J2[i, j] q_i q_j + O(q^3)."""
+        P = self.shape_shape
+        trace = np.einsum("ijpp->ij", P)
+        return trace[:, :, None, None] * np.eye(3) - P
 
 
 def mass_invariants(
@@ -67,13 +77,21 @@ def mass_invariants(
     quad = 0.5 * sym - trace[:, None, None] * eye
     oe = np.column_stack([quad[:, 0, 0], quad[:, 1, 1], quad[:, 2, 2],
                           2 * quad[:, 0, 1], 2 * quad[:, 1, 2], 2 * quad[:, 0, 2]])
-    ge = np.empty((m, m, 3))
-    Tt = T.T.tocsr()
-    for k in range(3):
-        op = sp.kron(Ms, skew(eye[k]), format="csr")
-        for start in range(0, m, chunk):
-            # G_k[i, j] = phi_i^T (M_s (x) e~_k) phi_j = int rho phi_i . (e_k x phi_j) = int rho e_k . (phi_j x phi_i)
-            G = elastic.T @ (Tt @ (op @ (T @ elastic[:, start:start + chunk])))
-            ge[:, start:start + chunk, k] = -2 * G  # 2 int rho e_k . (phi_i x phi_j)
-    ge = 0.5 * (ge - np.transpose(ge, (1, 0, 2)))
-    return MassInvariants(ct, cr, S, J1, gr, ge, oe)
+    P = np.empty((m, m, 3, 3))
+    starts = range(0, m, chunk)
+    for a in starts:
+        UA = (T @ elastic[:, a:a + chunk]).reshape(n_nodes, 3, -1)
+        WA = np.stack([Ms @ UA[:, r, :] for r in range(3)], axis=1)  # (N, 3, c): int rho N_a phi_j,r
+        for b in starts:
+            if b > a:
+                break
+            UB = UA if b == a else (T @ elastic[:, b:b + chunk]).reshape(n_nodes, 3, -1)
+            cb, ca = UB.shape[2], WA.shape[2]
+            gram = UB.reshape(n_nodes, 3 * cb).T @ WA.reshape(n_nodes, 3 * ca)  # rows (p, i), columns (r, j)
+            block = gram.reshape(3, cb, 3, ca).transpose(1, 3, 0, 2)  # P[b-block, a-block] as (i, j, p, r)
+            P[b:b + chunk, a:a + chunk] = block
+            # P[j, i, r, p] = P[i, j, p, r]: the lower blocks by symmetry, without a second product
+            P[a:a + chunk, b:b + chunk] = np.transpose(block, (1, 0, 3, 2))
+    ge = 2 * np.stack([P[:, :, 1, 2] - P[:, :, 2, 1], P[:, :, 2, 0] - P[:, :, 0, 2],
+                       P[:, :, 0, 1] - P[:, :, 1, 0]], axis=2)
+    return MassInvariants(ct, cr, S, J1, gr, ge, oe, P)

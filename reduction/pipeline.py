@@ -60,6 +60,8 @@ class ReductionOptions:
     damping_ratio, rayleigh : modal damping (one ratio for all modes, or Rayleigh alpha, beta).
     frequency_response : irm only: attachment modes at omega^2 = this shift (rad^2/s^2), or 'auto' for half
         the first elastic eigenvalue, instead of static inertia-relief modes (S. Dietz).
+    full_field : also keep every vector and its stress modes at every FE node (``FullField``), for
+        full-field display, stress maps and exports that need the whole mesh.
     eigen_method, rhs_block : 'block' Lanczos or 'arpack' (scipy eigsh), and how many right-hand
         sides a static solve takes at once (1: one solve per load) -- the benchmark's baseline.
     """
@@ -80,6 +82,22 @@ class ReductionOptions:
     eigen_method: str = "block"
     rhs_block: int = 128
     frequency_response: float | str | None = None
+    full_field: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class FullField:
+    """Every vector at every FE node: shapes (3N, m) m per unit coordinate, node-interleaved;
+    stress_modes (N, 6, m) float32 Pa per unit coordinate, averaged at nodes over every element around
+    them; cells (E, 4 or 10) the volume elements (node indices), for display; the free body's
+    scalar consistent mass M_s (N, N), kg (M = M_s (x) I3), and stiffness K (3N, 3N), N/m, for tools
+    that take the whole FE model (Exudyn's FEMinterface)."""
+
+    shapes: np.ndarray
+    stress_modes: np.ndarray
+    cells: np.ndarray
+    scalar_mass: sp.csr_matrix | None = None
+    stiffness: sp.csr_matrix | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,6 +139,7 @@ class ReducedBody:
     surface_shapes: np.ndarray | None = None  # (3 s, m) float32, every vector at the surface nodes
     parameters: dict = field(default_factory=dict)  # the reduction options, solver and residuals
     invariants: MassInvariants | None = None  # floating-frame mass invariants of the elastic vectors
+    full_field: FullField | None = None  # with ReductionOptions.full_field
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -326,6 +345,14 @@ def reduce_model(
         tri = boundary_triangles(mesh)
         surface_nodes, local = np.unique(tri, return_inverse=True)
         surface_shapes = (_rows(model.T, surface_nodes) @ basis.vectors).astype(np.float32)
+    full_field = None
+    if options.full_field:
+        with step(f"full field: every vector and its stress modes at {mesh.n_nodes} nodes", progress):
+            shapes = np.asarray(model.T @ basis.vectors)
+            every = np.arange(mesh.n_nodes)
+            stress = stress_modes(mesh, materials, shapes, every).astype(np.float32)
+            full_field = FullField(shapes=shapes, stress_modes=stress, cells=np.asarray(mesh.cells),
+                                   scalar_mass=sp.csr_matrix(fem.scalar_mass), stiffness=sp.csr_matrix(fem.K))
     V = basis.vectors
     gram = projected(model.M, V)
     parameters = {**asdict(options), "solver": shifted.name, "shift_rad2_s2": DEFAULT_SHIFT,
@@ -349,7 +376,7 @@ def reduce_model(
         flexibility=flexibility, load_labels=tuple(load_labels),
         node_ids=np.arange(mesh.n_nodes) if mesh.node_ids is None else np.asarray(mesh.node_ids),
         surface_triangles=local.reshape(-1, 3), surface_nodes=surface_nodes, surface_shapes=surface_shapes,
-        parameters=parameters, invariants=invariants,
+        parameters=parameters, invariants=invariants, full_field=full_field,
     )
 
 

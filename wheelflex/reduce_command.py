@@ -44,6 +44,8 @@ def add_reduce_commands(sub: argparse._SubParsersAction) -> None:
     damping.add_argument("--rayleigh", metavar="ALPHA,BETA", help="Rayleigh damping C = alpha M + beta K")
     p.add_argument("--check-modes", type=int, help="full free-free modes to check against (default: all in the valid range; 0: none)")
     p.add_argument("--threshold", type=float, default=5.0, metavar="PCT", help="largest frequency error allowed, %% (default 5)")
+    p.add_argument("--full-field", action="store_true",
+                   help="also store every vector and its stress modes at every FE node (large; for stress maps, Exudyn --full)")
     p.add_argument("--no-rotating", action="store_true", help="skip the spin terms (saves one assembly)")
     p.add_argument("--solver", choices=("pardiso", "superlu"), help="sparse direct solver (default: fastest available)")
     p.add_argument("-o", "--output", required=True, metavar="BODY.h5", help="flexible-body file to write (HDF5)")
@@ -65,9 +67,16 @@ def add_reduce_commands(sub: argparse._SubParsersAction) -> None:
     i.set_defaults(run=run_info)
 
     e = sub.add_parser("export", help="export a flexible-body file to another tool's format",
-                       description="Export a flexible-body file: vtu (ParaView: display surface with every mode shape).")
+                       description="Export a flexible-body file: vtu (ParaView: display surface with every mode shape), "
+                       "exudyn (ObjectFFRFreducedOrderInterface HDF5 file), sid (SID_FEM text for SIMPACK and other MBS codes), "
+                       "mbdyn (modal .fem for MBDyn's modal joint).")
     e.add_argument("body", help="flexible-body file (.h5)")
-    e.add_argument("--to", required=True, choices=("vtu",), help="target format (Exudyn, SID and MBDyn to come)")
+    e.add_argument("--to", required=True, choices=("vtu", "exudyn", "sid", "mbdyn"), help="target format")
+    e.add_argument("--full", action="store_true",
+                   help="exudyn: also write the whole FE model for FEMinterface().LoadFromFile as OUT_fem.hdf5 "
+                   "(body reduced with --full-field)")
+    e.add_argument("--rotation", default="euler-parameters", choices=("euler-parameters", "rotation-vector", "rxyz"),
+                   help="exudyn: rigid-body node type of the floating frame (default Exudyn's Euler parameters)")
     e.add_argument("-o", "--output", required=True, help="file to write")
     e.set_defaults(run=run_export)
 
@@ -121,7 +130,7 @@ def run_reduce(args: argparse.Namespace) -> int:
         tread_harmonics=args.tread_harmonics, stress_groups=tuple(args.stress_groups) if args.stress_groups else None,
         check_modes=args.check_modes, threshold_pct=args.threshold, damping_ratio=args.damping,
         rayleigh=_rayleigh(args.rayleigh), rotating=not args.no_rotating, solver=args.solver,
-        frequency_response=_shift(args.frequency_response),
+        frequency_response=_shift(args.frequency_response), full_field=args.full_field,
     )
     mesh, known = source_mesh(args, show, "wheelflex reduce")
     if mesh is None:
@@ -216,6 +225,11 @@ def run_info(args: argparse.Namespace) -> int:
     for r in b.rings:
         print(f"ring        {r.name}: {r.nodes.size} nodes, radius {r.radius:.4f} m at y = {r.y:.4f} m")
     print(f"vectors     {b.n_vectors} ({b.n_rigid} rigid); stress modes at {b.stress_nodes.size} nodes")
+    if b.invariants is not None:
+        print("invariants  Ct, Cr, S, J1, Gr, Ge, Oe and the second-order term (SID set, see the format document)")
+    if b.full_field is not None:
+        print(f"full field  every vector and stress mode at all {b.full_field['nodes'].size} nodes, "
+              f"{b.full_field['cells'].shape[0]} elements")
     if b.check is not None:
         c = b.check
         print(f"check       {len(c['fe_hz'])} modes, largest error {c['max_error_pct']:.3f} % "
@@ -234,6 +248,39 @@ def run_export(args: argparse.Namespace) -> int:
     from formats.body_file import read_body
     from formats.paraview import export_vtu
 
+    if args.to == "exudyn":
+        from formats.exudyn import export_exudyn
+
+        if not args.output.lower().endswith(".hdf5"):
+            raise InputError("Exudyn reads HDF5 files by their .hdf5 ending", "-o", args.output)
+        body = read_body(args.body)
+        full_path = args.output[: -len(".hdf5")] + "_fem.hdf5"
+        if args.full and (body.full_field is None or "stiffness" not in body.full_field):
+            raise InputError("the whole FE model is not in this body file: reduce with --full-field", args.body, "--full")
+        counts = export_exudyn(body, args.output, args.rotation)
+        print(f"wrote {args.output}: {counts['nodes']} nodes, {counts['modes']} elastic modes, "
+              f"{counts['triangles']} triangles (Exudyn ObjectFFRFreducedOrderInterface)")
+        if args.full:
+            from formats.exudyn import export_exudyn_fem
+
+            full = export_exudyn_fem(body, full_path)
+            print(f"wrote {full_path}: {full['nodes']} nodes, {full['elements']} elements, M and K "
+                  "(Exudyn FEMinterface)")
+        return 0
+    if args.to == "sid":
+        from formats.sid import export_sid
+
+        sid = export_sid(read_body(args.body), args.output)
+        print(f"wrote {args.output}: SID_FEM, {sid.n_modes} elastic modes, {len(sid.nodes)} frames")
+        return 0
+    if args.to == "mbdyn":
+        from formats.mbdyn import export_mbdyn
+
+        counts = export_mbdyn(read_body(args.body), args.output)
+        print(f"wrote {args.output}: MBDyn modal .fem, {counts['nodes']} nodes, {counts['modes']} modes; lumped "
+              f"masses carry the mass and centre exactly, the inertia to {100 * counts['lumped_inertia_error']:.2g} % "
+              "(group 12 holds the exact inertia)")
+        return 0
     if not args.output.endswith(".vtu"):
         raise InputError("a ParaView export is a .vtu file", "-o", args.output)
     body = read_body(args.body)

@@ -158,3 +158,27 @@ def test_paraview_export_reads_back_with_meshio(written, tmp_path):
     assert np.allclose(mesh.point_data[first], shapes[:, :, body.n_rigid])
     assert first.startswith("mode_01_") and "Hz" in first
     assert main(["export", str(path), "--to", "vtu", "-o", str(tmp_path / "x.vtk")]) == 2
+
+
+def test_full_field_round_trip_documentation_and_corruption(tmp_path):
+    """--full-field: every vector and stress mode at every node, bit-identical after reading, every
+    dataset documented, and cells that point outside the nodes refused."""
+    import dataclasses
+
+    from reduction.pipeline import FullField
+
+    body, mesh = cylinder_body()
+    rng = np.random.default_rng(5)
+    m = body.eigenvalues.size
+    full = FullField(shapes=rng.standard_normal((mesh.n_dofs, m)),
+                     stress_modes=rng.standard_normal((mesh.n_nodes, 6, m)).astype(np.float32), cells=np.asarray(mesh.cells))
+    path = tmp_path / "full.h5"
+    write_body(dataclasses.replace(body, full_field=full), path, mesh.nodes)
+    b = read_body(path)
+    assert np.array_equal(b.full_field["shapes"], full.shapes)
+    assert np.array_equal(b.full_field["stress_modes"], full.stress_modes)
+    assert np.array_equal(b.full_field["cells"], full.cells) and np.array_equal(b.full_field["coordinates"], mesh.nodes)
+    test_every_dataset_is_in_the_format_document((body, mesh, path))
+    corrupt(path, lambda f: f["full_field/cells"].__setitem__((0, 0), mesh.n_nodes))
+    with pytest.raises(FormatError, match=re.escape("full_field/cells: indices outside")):
+        read_body(path)

@@ -45,3 +45,33 @@ def test_elastic_basis_invariants_agree_with_the_spin_terms(cylinder_model):
     L = V.T @ (P @ mesh.nodes.ravel())
     assert np.allclose(-inv.oe @ np.array([0, 1, 0, 0, 0, 0.0]), L, atol=1e-10 * np.abs(L).max())
     assert np.allclose(inv.ge, -np.transpose(inv.ge, (1, 0, 2)))
+
+
+def test_second_order_term_has_the_closed_form_of_rigid_rotations(cylinder_model):
+    """For phi_k = e_k x x: P_kl = e~_k E e~_l^T with E = int rho x x^T = tr(J0)/2 I - J0, and the
+    second-order inertia is tr(P_kl) I - P_kl."""
+    mesh = cylinder_model.mesh
+    J0 = mass_properties(mesh, STEEL).inertia_about(np.zeros(3))
+    E = 0.5 * np.trace(J0) * np.eye(3) - J0
+    R = rigid_body_modes(mesh.nodes, np.zeros(3))[:, 3:]
+    inv = mass_invariants(cylinder_model.scalar_mass, mesh.nodes, sp.identity(mesh.n_dofs, format="csr"), R, chunk=2)
+    scale = np.abs(J0).max()
+    J2 = inv.inertia_second_order()
+    for k in range(3):
+        for m in range(3):
+            Pkl = skew(np.eye(3)[k]) @ E @ skew(np.eye(3)[m]).T
+            assert np.allclose(inv.shape_shape[k, m], Pkl, atol=1e-10 * scale)
+            assert np.allclose(J2[k, m], np.trace(Pkl) * np.eye(3) - Pkl, atol=1e-10 * scale)
+
+
+def test_second_order_term_of_a_mass_normalised_basis(cylinder_model):
+    """tr P = Me = I for M-orthonormal vectors, and the chunked blocks match one unchunked product."""
+    mesh = cylinder_model.mesh
+    V = free_modes(cylinder_model.K, cylinder_model.M, 7, rigid_modes=rigid_body_modes(mesh.nodes)).shapes
+    T = sp.identity(mesh.n_dofs, format="csr")
+    chunked = mass_invariants(cylinder_model.scalar_mass, mesh.nodes, T, V, chunk=3)
+    assert np.allclose(np.einsum("ijpp->ij", chunked.shape_shape), np.eye(V.shape[1]), atol=1e-10)
+    U = V.reshape(mesh.n_nodes, 3, -1)
+    MsU = np.stack([cylinder_model.scalar_mass @ U[:, r, :] for r in range(3)], axis=1)
+    direct = np.einsum("api,arj->ijpr", U, MsU)
+    assert np.allclose(chunked.shape_shape, direct, atol=1e-12)

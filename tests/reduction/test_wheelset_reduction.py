@@ -34,7 +34,8 @@ def wheelset():
 @functools.cache
 def body(method: str):
     built, fem = wheelset()
-    return reduce_model(fem, built.materials, ReductionOptions(method=method, fmax_hz=FMAX))
+    # irm keeps the full field: the invariants test below recomputes them from it
+    return reduce_model(fem, built.materials, ReductionOptions(method=method, fmax_hz=FMAX, full_field=method == "irm"))
 
 
 @pytest.mark.parametrize("method", ["irm", "cb"])
@@ -167,3 +168,26 @@ def test_spin_terms_have_their_symmetries():
 
     hoop = cylindrical_stresses(b.centrifugal_stress, b.stress_coordinates)[:, 1]
     assert b.centrifugal_stress.shape == (b.stress_nodes.size, 6) and hoop.mean() > 0
+
+
+def test_stored_invariants_equal_those_from_the_full_mass_and_basis(tmp_path):
+    """The invariants in the written file against a recomputation from the full consistent mass and
+    the full basis read back from the same file (--full-field), to 1e-10 of each one's size."""
+    import scipy.sparse as sp
+
+    from formats.body_file import read_body, write_body
+    from reduction.invariants import mass_invariants
+
+    built, fem = wheelset()
+    write_body(body("irm"), tmp_path / "w.h5", built.mesh.nodes)
+    stored = read_body(tmp_path / "w.h5")
+    shapes = np.asarray(stored.full_field["shapes"][:, stored.n_rigid:])
+    direct = mass_invariants(fem.scalar_mass, built.mesh.nodes, sp.identity(built.mesh.n_dofs, format="csr"), shapes)
+    for key, value in stored.invariants.items():
+        ref = getattr(direct, key)
+        scale = stored.mass if key in ("ct", "cr") else np.abs(ref).max()
+        assert np.abs(value - ref).max() <= 1e-10 * scale, key
+    # the second-order term's trace is the modal mass Phi^T M Phi: I up to the basis' stored
+    # orthogonality residual (3e-8 here, for 374 vectors with the attachment modes)
+    gram_error = np.abs(np.einsum("ijpp->ij", stored.invariants["shape_shape"]) - np.eye(shapes.shape[1])).max()
+    assert gram_error <= 1.01 * stored.provenance["parameters"]["orthogonality_residual"] + 1e-12
