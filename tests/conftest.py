@@ -29,6 +29,22 @@ def cylinder_model():
     return reference_cylinder_model(0.04)
 
 
+def assert_stored_invariants_match_full_field(body, scalar_mass, nodes, rtol: float = 1e-10) -> None:
+    """The invariants a body file stores against a recomputation from the full consistent mass and
+    the full basis read back from the same file (a body reduced with --full-field), each to rtol of
+    its own size (Ct and Cr, zero for these bases, to rtol of the mass)."""
+    import scipy.sparse as sp
+
+    from reduction.invariants import mass_invariants
+
+    shapes = np.asarray(body.full_field["shapes"][:, body.n_rigid:])
+    direct = mass_invariants(scalar_mass, nodes, sp.identity(3 * len(nodes), format="csr"), shapes)
+    for key, stored in body.invariants.items():
+        ref = getattr(direct, key)
+        scale = body.mass if key in ("ct", "cr") else np.abs(ref).max()
+        assert np.abs(stored - ref).max() <= rtol * scale, key
+
+
 def relative(a: float, b: float) -> float:
     return abs(a - b) / abs(b)
 

@@ -12,11 +12,10 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from conftest import reference_cylinder_model
+from conftest import assert_stored_invariants_match_full_field, reference_cylinder_model
 from fe.materials import STEEL
 from formats.body_file import read_body, write_body
 from formats.exudyn import export_exudyn, export_exudyn_fem
-from reduction.invariants import mass_invariants
 from reduction.pipeline import ReductionOptions, reduce_model
 from wheelflex.errors import InputError
 
@@ -111,12 +110,7 @@ def test_every_exported_term_equals_exudyns_own_from_the_full_model(cylinder, tm
 
 def test_stored_invariants_equal_those_from_the_full_mass_and_basis(cylinder):
     fem, body = cylinder
-    shapes = np.asarray(body.full_field["shapes"][:, body.n_rigid:])
-    direct = mass_invariants(fem.scalar_mass, fem.mesh.nodes, sp.identity(fem.mesh.n_dofs, format="csr"), shapes)
-    for key, stored in body.invariants.items():
-        ref = getattr(direct, key)
-        scale = body.mass if key in ("ct", "cr") else np.abs(ref).max()
-        assert np.abs(stored - ref).max() <= 1e-10 * scale, key
+    assert_stored_invariants_match_full_field(body, fem.scalar_mass, fem.mesh.nodes)
 
 
 def test_the_command_line_export_and_its_errors(files, tmp_path, capsys):

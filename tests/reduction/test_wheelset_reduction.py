@@ -173,21 +173,15 @@ def test_spin_terms_have_their_symmetries():
 def test_stored_invariants_equal_those_from_the_full_mass_and_basis(tmp_path):
     """The invariants in the written file against a recomputation from the full consistent mass and
     the full basis read back from the same file (--full-field), to 1e-10 of each one's size."""
-    import scipy.sparse as sp
-
+    from conftest import assert_stored_invariants_match_full_field
     from formats.body_file import read_body, write_body
-    from reduction.invariants import mass_invariants
 
     built, fem = wheelset()
     write_body(body("irm"), tmp_path / "w.h5", built.mesh.nodes)
     stored = read_body(tmp_path / "w.h5")
-    shapes = np.asarray(stored.full_field["shapes"][:, stored.n_rigid:])
-    direct = mass_invariants(fem.scalar_mass, built.mesh.nodes, sp.identity(built.mesh.n_dofs, format="csr"), shapes)
-    for key, value in stored.invariants.items():
-        ref = getattr(direct, key)
-        scale = stored.mass if key in ("ct", "cr") else np.abs(ref).max()
-        assert np.abs(value - ref).max() <= 1e-10 * scale, key
+    assert_stored_invariants_match_full_field(stored, fem.scalar_mass, built.mesh.nodes)
+    n = stored.n_vectors - stored.n_rigid
     # the second-order term's trace is the modal mass Phi^T M Phi: I up to the basis' stored
     # orthogonality residual (3e-8 here, for 374 vectors with the attachment modes)
-    gram_error = np.abs(np.einsum("ijpp->ij", stored.invariants["shape_shape"]) - np.eye(shapes.shape[1])).max()
+    gram_error = np.abs(np.einsum("ijpp->ij", stored.invariants["shape_shape"]) - np.eye(n)).max()
     assert gram_error <= 1.01 * stored.provenance["parameters"]["orthogonality_residual"] + 1e-12
