@@ -9,7 +9,8 @@ Contenders, each in its own process on the same mesh (so each peak memory is its
   it fits in memory (it exceeded 15 GiB at 0.33 M DOF on this machine).
 Target (foundation issue): 60 modes at 1.1 M DOF in under 90 s, peak under 12 GiB.
 
-    python bench/bench_eigen.py [--sizes 0.0218,0.0142] [--scipy-default-size 0.035]
+    python bench/bench_eigen.py [--sizes 0.0218,0.0142] [--contenders block,block-double,arpack]
+                                [--scipy-default-size 0.035 | --scipy-default-size 0 (skip)]
 """
 
 from __future__ import annotations
@@ -59,10 +60,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sizes", default="0.0218,0.0142", help="element sizes, m (about 0.33 M and 1.1 M DOF)")
     parser.add_argument("--scipy-default-size", type=float, default=0.035, help="size at which scipy's default runs")
+    parser.add_argument("--contenders", default="block,block-double,arpack",
+                        help="what runs at each size; 'block' (ours, the default solver) always runs first")
     args = parser.parse_args()
     cases = []
-    plan = [(float(s), ["block", "block-double", "arpack"]) for s in args.sizes.split(",")]
-    plan.append((args.scipy_default_size, ["block", "scipy-default"]))
+    others = [c for c in args.contenders.split(",") if c and c != "block"]
+    plan = [(float(s), ["block"] + others) for s in args.sizes.split(",")]
+    if args.scipy_default_size > 0:
+        plan.append((args.scipy_default_size, ["block", "scipy-default"]))
     for size, methods in plan:
         path = wheelset_like_mesh(size, mesh_path(size))
         row = {"mesh": path.name, "size_m": size}
@@ -78,7 +83,8 @@ def main() -> None:
                 a, b = ours["frequencies_hz"], other["frequencies_hz"]
                 row[f"max_rel_freq_diff_vs_{method}"] = max(abs(x / y - 1) for x, y in zip(a, b))
         cases.append(row)
-    largest = max(cases[:-1], key=lambda c: c["block"].get("n_dofs", 0))["block"]
+    sized = cases[:-1] if args.scipy_default_size > 0 else cases
+    largest = max(sized, key=lambda c: c["block"].get("n_dofs", 0))["block"]
     summary = {"n_modes": N_MODES, "cases": cases, "targets_at_largest": {
         "n_dofs": largest.get("n_dofs"), "under_90_s": largest.get("seconds", 1e9) < 90,
         "peak_under_12_gib": largest.get("peak_gib", 1e9) < 12}}
