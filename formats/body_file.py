@@ -23,7 +23,7 @@ from wheelflex.errors import FormatError
 from wheelflex.io import atomic_path
 
 FORMAT = "wheelflex-flexible-body"
-VERSION = "1.0.0"
+VERSION = "1.1.0"  # 1.1: /invariants/shape_shape, /full_field
 STRESS_COMPONENTS = ("xx", "yy", "zz", "yz", "xz", "xy")
 _STR = h5py.string_dtype()
 
@@ -101,6 +101,14 @@ class FlexibleBody:
     @property
     def n_vectors(self) -> int:
         return int(self.eigenvalues.size)
+
+
+def inertia_about_origin(mass: float, centre_of_mass: np.ndarray, inertia_cm: np.ndarray) -> np.ndarray:
+    """Inertia tensor (3, 3) about the body frame's origin from the one about the centre of mass
+    (parallel axes), kg m^2, symmetrised."""
+    c = np.asarray(centre_of_mass, dtype=float)
+    J = np.asarray(inertia_cm, dtype=float) + mass * (c @ c * np.eye(3) - np.outer(c, c))
+    return 0.5 * (J + J.T)
 
 
 # --- writing ---------------------------------------------------------------------------------------
@@ -210,7 +218,7 @@ def write_body(body, path: str | Path, mesh_nodes: np.ndarray, compress: bool = 
                 inv = body.invariants
                 for name in ("ct", "cr", "s", "inertia_first_order", "gr", "ge", "oe", "shape_shape"):
                     _put(g, name, getattr(inv, name), compress)
-            full = getattr(body, "full_field", None)
+            full = body.full_field
             if full is not None:
                 g = f.create_group("full_field")
                 _put(g, "nodes", ids)
@@ -338,6 +346,11 @@ def _read_csr(r: _Reader, name: str, n: int):
     return A
 
 
+def _minor(version: str) -> int:
+    parts = str(version).split(".")
+    return int(parts[1]) if len(parts) > 1 and parts[1].isdigit() else 0
+
+
 def _read(r: _Reader, f: h5py.File, path: str, version: str) -> FlexibleBody:
     eig = r.get("modes/eigenvalues", (None,))
     m = eig.size
@@ -414,6 +427,8 @@ def _read(r: _Reader, f: h5py.File, path: str, version: str) -> FlexibleBody:
     if "invariants" in f:
         shapes = {"ct": (3, me), "cr": (3, me), "s": (me, 3, 3), "inertia_first_order": (me, 3, 3),
                   "gr": (me, 3, 3), "ge": (me, me, 3), "oe": (me, 6), "shape_shape": (me, me, 3, 3)}
+        if _minor(version) < 1:  # 1.0 files have no second-order term
+            del shapes["shape_shape"]
         invariants = MappingProxyType({k: r.get(f"invariants/{k}", shape) for k, shape in shapes.items()})
     full_field = None
     if "full_field" in f:

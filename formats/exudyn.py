@@ -53,7 +53,7 @@ import numpy as np
 from wheelflex.errors import InputError
 from wheelflex.io import atomic_path
 
-from .body_file import FlexibleBody
+from .body_file import FlexibleBody, inertia_about_origin
 from .nodes import export_nodes
 
 #: Exudyn's rigid-body node types the export can name, with their number of rotation coordinates.
@@ -80,10 +80,13 @@ def exudyn_terms(body: FlexibleBody) -> dict[str, np.ndarray]:
     if body.invariants is None:
         raise InputError("the body has no mass invariants (reduce it again with this version)", body.path, "invariants")
     inv = body.invariants
+    if "shape_shape" not in inv:
+        raise InputError("the body has no second-order mass invariant (format 1.0; reduce it again)", body.path,
+                         "invariants/shape_shape")
     S, P = np.asarray(inv["s"]), np.asarray(inv["shape_shape"])
     m = S.shape[0]
     c = np.asarray(body.centre_of_mass, dtype=float)
-    inertia_origin = np.asarray(body.inertia) + body.mass * (c @ c * np.eye(3) - np.outer(c, c))
+    inertia_origin = inertia_about_origin(body.mass, c, body.inertia)
     trace_s = np.einsum("jpp->j", S)
     x_psi_tilde = (trace_s[:, None, None] * np.eye(3) - np.transpose(S, (0, 2, 1)))  # (m, 3, 3) block j
     trace_p = np.einsum("ijpp->ij", P)

@@ -38,7 +38,7 @@ from scipy.optimize import nnls
 from wheelflex.errors import FormatError, InputError
 from wheelflex.io import atomic_path
 
-from .body_file import FlexibleBody
+from .body_file import FlexibleBody, inertia_about_origin
 from .nodes import export_nodes
 
 LUMPED_MASS_TOLERANCE = 1e-6
@@ -92,7 +92,7 @@ def lumped_point_masses(x: np.ndarray, mass: float, centre: np.ndarray,
     and then only mass and centre are matched.
     """
     c = np.asarray(centre, dtype=float)
-    J0 = np.asarray(inertia_cm) + mass * (c @ c * np.eye(3) - np.outer(c, c))  # about the origin
+    J0 = inertia_about_origin(mass, c, inertia_cm)
     E = 0.5 * np.trace(J0) * np.eye(3) - J0  # int rho x x^T
     upper = [(0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2)]
     length = max(np.sqrt(np.abs(np.trace(E)) / mass), 1e-12)  # scale each row to order one

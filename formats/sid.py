@@ -60,7 +60,7 @@ import numpy as np
 from wheelflex.errors import FormatError, InputError
 from wheelflex.io import atomic_path
 
-from .body_file import FlexibleBody
+from .body_file import FlexibleBody, inertia_about_origin
 
 OMEGA_PRODUCTS = ("wx^2", "wy^2", "wz^2", "wx*wy", "wy*wz", "wx*wz")
 
@@ -105,8 +105,7 @@ def sid_body(mass: float, centre_of_mass: np.ndarray, inertia_cm: np.ndarray, in
     """A SID body from rigid inertia (inertia tensor about the centre of mass), the mass invariants
     (a mapping with the ``reduction/invariants.py`` names) and the modal matrices."""
     c = np.asarray(centre_of_mass, dtype=float)
-    inertia_origin = np.asarray(inertia_cm, dtype=float) + mass * (c @ c * np.eye(3) - np.outer(c, c))
-    inertia_origin = 0.5 * (inertia_origin + inertia_origin.T)  # written as a symmetric block
+    inertia_origin = inertia_about_origin(mass, c, inertia_cm)  # symmetric: written as a symmetric block
     m = np.asarray(modal_mass).shape[0]
     names = tuple(mode_names) if mode_names is not None else tuple(f"Eigen Mode {j + 1}" for j in range(m))
     return SidBody(
@@ -126,13 +125,18 @@ def sid_from_body(body: FlexibleBody) -> SidBody:
         raise InputError("the body has no mass invariants (reduce it again with this version)", body.path, "invariants")
     nr = body.n_rigid
     m = body.n_vectors - nr
+    # node-set interface nodes: their positions are in the surface record when they lie on it
+    surface_index = {int(n): k for k, n in enumerate(body.surface_nodes)}
     nodes: list[SidNode] = []
     for itf in body.interfaces:
         shapes = np.asarray(itf.shapes)[:, nr:]
         if itf.kind == "nodes":
             for a, node in enumerate(itf.nodes):
-                nodes.append(SidNode(f"{itf.name}.{int(node)}", np.full(3, np.nan), shapes[3 * a:3 * a + 3],
-                                     np.zeros((3, m))))
+                if int(node) not in surface_index:
+                    raise InputError(f"node-set interface node {int(node)} is not on the stored surface", body.path,
+                                     "interfaces")
+                x = np.asarray(body.surface_coordinates[surface_index[int(node)]], dtype=float)
+                nodes.append(SidNode(f"{itf.name}.{int(node)}", x, shapes[3 * a:3 * a + 3], np.zeros((3, m))))
         else:
             nodes.append(SidNode(itf.name, np.asarray(itf.point, dtype=float), shapes[:3], shapes[3:6]))
     for ring in body.rings:
@@ -142,15 +146,6 @@ def sid_from_body(body: FlexibleBody) -> SidBody:
         xyz = np.column_stack([ring.radius * np.sin(theta), np.full(theta.size, ring.y), ring.radius * np.cos(theta)])
         for a, node in enumerate(ring.nodes):
             nodes.append(SidNode(f"{ring.name}.{int(node)}", xyz[a], shapes[3 * a:3 * a + 3], np.zeros((3, m))))
-    # node-set interface nodes: their positions are in the surface record when they lie on it
-    where = {int(n): k for k, n in enumerate(body.surface_nodes)}
-    for k, node in enumerate(nodes):
-        if np.isnan(node.origin).any():
-            fe_id = int(node.name.rsplit(".", 1)[1])
-            if fe_id not in where:
-                raise InputError(f"node-set interface node {fe_id} is not on the stored surface", body.path, "interfaces")
-            nodes[k] = SidNode(node.name, np.asarray(body.surface_coordinates[where[fe_id]], dtype=float),
-                               node.phi, node.psi)
     freqs = body.frequencies_hz
     names = tuple(f"Eigen Mode {j + 1} : {freqs[j]:.6f} Hz" + (f" {body.labels[nr + j]}" if body.labels[nr + j] else "")
                   for j in range(m))

@@ -251,8 +251,6 @@ def run_export(args: argparse.Namespace) -> int:
     if args.to == "exudyn":
         from formats.exudyn import export_exudyn
 
-        if not args.output.lower().endswith(".hdf5"):
-            raise InputError("Exudyn reads HDF5 files by their .hdf5 ending", "-o", args.output)
         body = read_body(args.body)
         full_path = args.output[: -len(".hdf5")] + "_fem.hdf5"
         if args.full and (body.full_field is None or "stiffness" not in body.full_field):

@@ -182,3 +182,17 @@ def test_full_field_round_trip_documentation_and_corruption(tmp_path):
     corrupt(path, lambda f: f["full_field/cells"].__setitem__((0, 0), mesh.n_nodes))
     with pytest.raises(FormatError, match=re.escape("full_field/cells: indices outside")):
         read_body(path)
+
+
+def test_a_version_1_0_file_still_reads(written):
+    """1.0 files have no second-order invariant: they read, and an export that needs it says so."""
+    from formats.exudyn import export_exudyn
+    from wheelflex.errors import InputError
+
+    _, _, path = written
+    corrupt(path, lambda f: (f.__delitem__("invariants/shape_shape"), f.attrs.__setitem__("version", "1.0.0")))
+    b = read_body(path)
+    assert b.version == "1.0.0" and "shape_shape" not in b.invariants and "ge" in b.invariants
+    with pytest.raises(InputError, match="invariants/shape_shape"):
+        export_exudyn(b, path.with_suffix(".hdf5"))
+    assert not path.with_suffix(".hdf5").exists()
