@@ -1,1 +1,2 @@
-"""Rotating flexible-body multibody solver (see the mbs issue); empty for now."""
+"""Rotating flexible-body multibody solver. Reads only the flexible-body file (``formats``);
+never imports ``fe`` or ``reduction``."""

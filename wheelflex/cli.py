@@ -176,6 +176,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .reduce_command import add_reduce_commands
 
     add_reduce_commands(sub)
+    from .mbs_command import add_mbs_commands
+
+    add_mbs_commands(sub)
     return parser
 
 

@@ -1,0 +1,152 @@
+"""Generalized-α time integration on the Lie group R³ × SO(3) × Rᵐ, with Newton iterations.
+
+The scheme is Chung and Hulbert's generalized-α in the Lie-group form of Arnold and Brüls (2007):
+with v the velocities (ṙ, ω, q̇), v̇ their time derivatives and a the algorithmic accelerations,
+
+    (1 − α_m) a₊ + α_m a = (1 − α_f) v̇₊ + α_f v̇
+    Δ = v + h (½ − β) a + h β a₊,   pose₊ = pose ∘ exp(h Δ)
+    v₊ = v + h (1 − γ) a + h γ v̇₊
+
+and the equations of motion M(pose₊) v̇₊ + F(t₊, pose₊, v₊) = 0 solved for v̇₊ by Newton, with
+iteration matrix M + h γ ∂F/∂v + h² β' ∂F/∂pose, β' = β (1 − α_f)/(1 − α_m). The equations are met
+at the step's end (no interpolated force), so contact forces stay consistent with the pose.
+ρ∞ (the spectral radius at infinite frequency) sets the damping of unresolved high modes:
+1 keeps every mode undamped (second order, used for the conservation checks), 0.8-0.9 removes
+what a 10 µs step cannot resolve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from wheelflex.errors import SolverError
+
+from .floating_frame import State
+from .rotation import rotate_body_increment
+
+
+class Model(Protocol):
+    """What the integrator needs: ``n`` velocity coordinates and, at a time and state, the mass
+    matrix and the left-hand forces F (inertial, elastic, minus applied) with their derivatives
+    by the velocities and by the pose increments (δr, δθ body, δq)."""
+
+    n: int
+
+    def evaluate(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        ...
+
+
+@dataclass(frozen=True)
+class GeneralizedAlpha:
+    """Parameters of the scheme.
+
+    rho_inf : spectral radius at infinite frequency, 0..1.
+    rtol : Newton stops when every increment of v̇ is below rtol (|v̇| + |v|/h) component-wise in
+        the ∞-norm.
+    max_iter : Newton iterations per step before the step is refused.
+    """
+
+    rho_inf: float = 0.9
+    rtol: float = 1e-10
+    max_iter: int = 25
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.rho_inf <= 1.0:
+            raise ValueError(f"rho_inf must be in [0, 1], got {self.rho_inf}")
+
+    @property
+    def coefficients(self) -> tuple[float, float, float, float]:
+        """(α_m, α_f, β, γ) of Chung and Hulbert for ``rho_inf``."""
+        r = self.rho_inf
+        am = (2 * r - 1) / (r + 1)
+        af = r / (r + 1)
+        gamma = 0.5 + af - am
+        beta = 0.25 * (gamma + 0.5) ** 2
+        return am, af, beta, gamma
+
+
+@dataclass(frozen=True, eq=False)
+class StepResult:
+    state: State
+    vdot: np.ndarray
+    accel: np.ndarray
+    iterations: int
+
+
+def _advance(state: State, delta: np.ndarray, h: float, v_new: np.ndarray, m: int) -> State:
+    return State(
+        r=state.r + h * delta[:3],
+        p=rotate_body_increment(state.p, h * delta[3:6]),
+        q=state.q + h * delta[6:],
+        v=v_new[:3], omega=v_new[3:6], qd=v_new[6:],
+    )
+
+
+def step(model: Model, t: float, h: float, state: State, vdot: np.ndarray, accel: np.ndarray,
+         scheme: GeneralizedAlpha) -> StepResult:
+    """One step from t to t + h. Raises SolverError when Newton does not converge."""
+    am, af, beta, gamma = scheme.coefficients
+    v = state.velocity
+    m = v.size - 6
+    ratio = (1 - af) / (1 - am)
+    vdot_new = vdot.copy()
+    scale = np.abs(v) / h + np.abs(vdot)
+    base_a = (af * vdot - am * accel) / (1 - am)
+    base_delta = v + h * (0.5 - beta) * accel
+    base_v = v + h * (1 - gamma) * accel
+    for iteration in range(1, scheme.max_iter + 1):
+        a_new = base_a + ratio * vdot_new
+        trial = _advance(state, base_delta + h * beta * a_new, h, base_v + h * gamma * vdot_new, m)
+        M, F, C, K = model.evaluate(t + h, trial)
+        residual = M @ vdot_new + F
+        S = M + (h * gamma) * C + (h * h * beta * ratio) * K
+        try:
+            correction = np.linalg.solve(S, -residual)
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(f"t = {t + h:.6g} s: singular iteration matrix ({exc})") from None
+        if not np.all(np.isfinite(correction)):
+            raise SolverError(f"t = {t + h:.6g} s: the Newton iteration diverged (non-finite values)")
+        vdot_new = vdot_new + correction
+        if np.all(np.abs(correction) <= scheme.rtol * (scale + np.abs(vdot_new)) + 1e-300):
+            a_new = base_a + ratio * vdot_new
+            final = _advance(state, base_delta + h * beta * a_new, h, base_v + h * gamma * vdot_new, m)
+            return StepResult(final, vdot_new, a_new, iteration)
+    raise SolverError(f"t = {t + h:.6g} s: Newton did not converge in {scheme.max_iter} iterations "
+                      f"at step {h:.3g} s (last correction {np.abs(correction).max():.3g})")
+
+
+def initial_acceleration(model: Model, t: float, state: State) -> np.ndarray:
+    """v̇ at the start, from the equations of motion: M v̇ = −F."""
+    M, F, _, _ = model.evaluate(t, state)
+    return np.linalg.solve(M, -F)
+
+
+def integrate(model: Model, state: State, t_end: float, h: float, scheme: GeneralizedAlpha | None = None,
+              t_start: float = 0.0, record: Callable[[float, State, np.ndarray], None] | None = None,
+              progress: Callable[[float], None] | None = None) -> State:
+    """Integrate from ``t_start`` to ``t_end`` (s) with the fixed step ``h`` (s).
+
+    ``record(t, state, vdot)`` is called at the start and after every step; ``progress(t)`` after
+    every step. Returns the final state.
+    """
+    if not h > 0:
+        raise ValueError(f"the step must be positive, got {h}")
+    scheme = scheme or GeneralizedAlpha()
+    vdot = initial_acceleration(model, t_start, state)
+    accel = vdot.copy()
+    n_steps = int(round((t_end - t_start) / h))
+    if record:
+        record(t_start, state, vdot)
+    t = t_start
+    for k in range(n_steps):
+        result = step(model, t, h, state, vdot, accel, scheme)
+        state, vdot, accel = result.state, result.vdot, result.accel
+        t = t_start + (k + 1) * h
+        if record:
+            record(t, state, vdot)
+        if progress:
+            progress(t)
+    return state

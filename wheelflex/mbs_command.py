@@ -1,0 +1,77 @@
+"""``wheelflex campbell``: the Campbell diagram of a flexible body spinning about its axle."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .errors import InputError
+
+
+def parse_speeds(text: str) -> "np.ndarray":  # noqa: F821
+    """``A:B:N`` → N speeds from A to B (rad/s), or a comma-separated list."""
+    import numpy as np
+
+    try:
+        if ":" in text:
+            a, b, n = text.split(":")
+            a, b, n = float(a), float(b), int(n)
+            if n < 1 or (n > 1 and not b > a) or a < 0:
+                raise ValueError
+            speeds = np.linspace(a, b, n)
+        else:
+            speeds = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise InputError(f"expected A:B:N (0 <= A < B, N >= 1) or a list of ascending speeds in rad/s, got {text!r}",
+                         "--speeds") from None
+    if speeds.size == 0 or np.any(speeds < 0) or np.any(np.diff(speeds) <= 0) or not np.all(np.isfinite(speeds)):
+        raise InputError(f"speeds must be ascending, finite and non-negative, got {text!r}", "--speeds")
+    return speeds
+
+
+def add_mbs_commands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "campbell",
+        help="Campbell diagram of a flexible body spinning about its axle (y)",
+        description="Eigenfrequencies of the elastic modes at constant spin over a speed range, modes tracked "
+        "by MAC, forward/backward whirl identified, in the co-rotating (body) or fixed (inertial) frame.",
+    )
+    p.add_argument("body", help="flexible-body file (wheelflex reduce -o BODY.h5)")
+    p.add_argument("--speeds", required=True, metavar="A:B:N", help="spin speeds in rad/s: N from A to B, or a list")
+    p.add_argument("--frame", choices=("body", "inertial"), default="inertial",
+                   help="frame the frequencies are seen in (default inertial)")
+    p.add_argument("--modes", metavar="SEL", help="elastic vectors to use: 0-9,12 or fmax=HZ (default all)")
+    p.add_argument("--no-stiffening", action="store_true", help="leave out the centrifugal geometric stiffness")
+    p.add_argument("--json", metavar="OUT", help="write the diagram as JSON")
+    p.add_argument("--plot", metavar="PNG", help="draw the diagram")
+    p.add_argument("--fmax", type=float, metavar="HZ", help="upper frequency of the plot")
+    p.set_defaults(run=_run_campbell)
+
+
+def _run_campbell(args: argparse.Namespace) -> int:
+    from mbs.body import load_body
+    from mbs.campbell import campbell, plot_campbell
+
+    from .io import atomic_path, write_json
+
+    speeds = parse_speeds(args.speeds)
+    body = load_body(args.body, args.modes)
+    if body.n_modes == 0:
+        raise InputError("no elastic vectors selected", args.body, "--modes")
+    diagram = campbell(body, speeds, stiffening=not args.no_stiffening)
+    f = diagram.frequencies(args.frame)
+    print(f"body      {args.body}: {body.n_modes} elastic vectors, {body.mass:.6g} kg")
+    print(f"speeds    {speeds[0]:g} .. {speeds[-1]:g} rad/s ({speeds.size}), frequencies in the {args.frame} frame")
+    print()
+    print(f"{'curve':>5}  {'label':<32} {'n':>2} {'whirl':<9} {'at ' + format(speeds[0], 'g'):>12} {'at ' + format(speeds[-1], 'g'):>12}  Hz")
+    for k in range(f.shape[1]):
+        n = diagram.nodal_diameters[k]
+        print(f"{k:>5}  {diagram.labels[k]:<32} {n if n >= 0 else '?':>2} {diagram.whirl_in(args.frame, k, -1):<9} "
+              f"{f[0, k]:>12.3f} {f[-1, k]:>12.3f}")
+    if args.json:
+        write_json(args.json, diagram.to_json(args.frame))
+    if args.plot:
+        with atomic_path(args.plot) as tmp:
+            plot_campbell(diagram, tmp, args.frame, fmax_hz=args.fmax)
+    sys.stdout.flush()
+    return 0
