@@ -28,7 +28,7 @@ equation of the file's ``/rotating`` group (seed 002 eq. 3 with the opposite sig
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -43,7 +43,8 @@ _CYCLIC = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
 @dataclass(frozen=True, eq=False)
 class State:
     """Positions and velocities of one body: r (3,) m, p (4,) unit quaternion, q (m_e,),
-    v (3,) m/s inertial, omega (3,) rad/s body frame, qd (m_e,)."""
+    v (3,) m/s inertial, omega (3,) rad/s body frame, qd (m_e,); and the coordinates z and
+    velocities zd of anything else the model moves (track masses), in SI units."""
 
     r: np.ndarray
     p: np.ndarray
@@ -51,10 +52,17 @@ class State:
     v: np.ndarray
     omega: np.ndarray
     qd: np.ndarray
+    z: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    zd: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def velocity(self) -> np.ndarray:
-        """(6 + m_e,) the velocity vector (ṙ, ω, q̇)."""
+        """(6 + m_e + n_z,) the velocity vector (ṙ, ω, q̇, ż)."""
+        return np.concatenate([self.v, self.omega, self.qd, self.zd])
+
+    @property
+    def body_velocity(self) -> np.ndarray:
+        """(6 + m_e,) the body's velocities (ṙ, ω, q̇)."""
         return np.concatenate([self.v, self.omega, self.qd])
 
     @property
@@ -202,7 +210,7 @@ class FloatingFrame:
     # -- what is conserved ----------------------------------------------------------------------
     def kinetic_energy(self, state: State) -> float:
         """J: ½ vᵀ M v, the kinetic energy of the full body moving with the reduced field."""
-        v = state.velocity
+        v = state.body_velocity
         return 0.5 * float(v @ self.terms(state).mass @ v)
 
     def strain_energy(self, state: State) -> float:

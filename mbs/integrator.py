@@ -44,13 +44,16 @@ class GeneralizedAlpha:
     """Parameters of the scheme.
 
     rho_inf : spectral radius at infinite frequency, 0..1.
-    rtol : Newton stops when every increment of v̇ is below rtol (|v̇| + |v|/h) component-wise in
-        the ∞-norm.
+    rtol : Newton stops when every increment of v̇ is below rtol (|v̇| + |v|/h), taken component
+        by component with a floor at rtol times the largest such value of its block (translation,
+        rotation, elastic, other), so coordinates at rest do not ask for zero increments.
+    atol : and in any case below atol (acceleration units: m/s², rad/s², modal units /s²).
     max_iter : Newton iterations per step before the step is refused.
     """
 
     rho_inf: float = 0.9
     rtol: float = 1e-10
+    atol: float = 1e-9
     max_iter: int = 25
 
     def __post_init__(self) -> None:
@@ -77,11 +80,13 @@ class StepResult:
 
 
 def _advance(state: State, delta: np.ndarray, h: float, v_new: np.ndarray, m: int) -> State:
+    e = 6 + m
     return State(
         r=state.r + h * delta[:3],
         p=rotate_body_increment(state.p, h * delta[3:6]),
-        q=state.q + h * delta[6:],
-        v=v_new[:3], omega=v_new[3:6], qd=v_new[6:],
+        q=state.q + h * delta[6:e],
+        v=v_new[:3], omega=v_new[3:6], qd=v_new[6:e],
+        z=state.z + h * delta[e:], zd=v_new[e:],
     )
 
 
@@ -90,10 +95,13 @@ def step(model: Model, t: float, h: float, state: State, vdot: np.ndarray, accel
     """One step from t to t + h. Raises SolverError when Newton does not converge."""
     am, af, beta, gamma = scheme.coefficients
     v = state.velocity
-    m = v.size - 6
+    m = state.q.size
     ratio = (1 - af) / (1 - am)
     vdot_new = vdot.copy()
     scale = np.abs(v) / h + np.abs(vdot)
+    for lo, hi in ((0, 3), (3, 6), (6, 6 + m), (6 + m, v.size)):
+        if hi > lo:
+            scale[lo:hi] = np.maximum(scale[lo:hi], 1e-3 * scale[lo:hi].max())
     base_a = (af * vdot - am * accel) / (1 - am)
     base_delta = v + h * (0.5 - beta) * accel
     base_v = v + h * (1 - gamma) * accel
@@ -110,7 +118,7 @@ def step(model: Model, t: float, h: float, state: State, vdot: np.ndarray, accel
         if not np.all(np.isfinite(correction)):
             raise SolverError(f"t = {t + h:.6g} s: the Newton iteration diverged (non-finite values)")
         vdot_new = vdot_new + correction
-        if np.all(np.abs(correction) <= scheme.rtol * (scale + np.abs(vdot_new)) + 1e-300):
+        if np.all(np.abs(correction) <= scheme.rtol * (scale + np.abs(vdot_new)) + scheme.atol):
             a_new = base_a + ratio * vdot_new
             final = _advance(state, base_delta + h * beta * a_new, h, base_v + h * gamma * vdot_new, m)
             return StepResult(final, vdot_new, a_new, iteration)

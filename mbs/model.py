@@ -17,16 +17,21 @@ from .floating_frame import FloatingFrame, State
 from .rotation import skew
 
 
-def point_jacobian(frame: FloatingFrame, state: State, x: np.ndarray, shape: np.ndarray) -> np.ndarray:
-    """(3, n) L with ṗ = L v for the material point at reference x (3,) with elastic shape (3, m)."""
+def point_jacobian(model: "BodyModel", state: State, x: np.ndarray, shape: np.ndarray) -> np.ndarray:
+    """(3, n) L with ṗ = L v for the material point at reference x (3,) with elastic shape (3, m)
+    (zero in the columns of the other coordinates z)."""
     A = state.rotation
     u = x + shape @ state.q
-    return np.hstack([np.eye(3), -A @ skew(u), A @ shape])
+    L = np.zeros((3, model.n))
+    L[:, :3] = np.eye(3)
+    L[:, 3:6] = -A @ skew(u)
+    L[:, 6:model.frame.n] = A @ shape
+    return L
 
 
 class ForceElement(Protocol):
-    def evaluate(self, frame: FloatingFrame, t: float, state: State) -> tuple[np.ndarray, np.ndarray | None,
-                                                                                np.ndarray | None]:
+    def evaluate(self, model: "BodyModel", t: float, state: State) -> tuple[np.ndarray, np.ndarray | None,
+                                                                              np.ndarray | None]:
         """(f (n,), ∂f/∂v (n, n) or None, ∂f/∂pose (n, n) or None): the generalised applied force."""
         ...
 
@@ -39,12 +44,14 @@ class Gravity:
 
     g: tuple[float, float, float] = (0.0, 0.0, -9.81)
 
-    def evaluate(self, frame: FloatingFrame, t: float, state: State):
+    def evaluate(self, model: "BodyModel", t: float, state: State):
+        frame = model.frame
         b = frame.body
         g = np.asarray(self.g)
         gb = state.rotation.T @ g
+        f = np.zeros(model.n)
         # the rotation row is ∫ρ u × Aᵀg = c × Aᵀg (c = ∫ρ u already carries the mass)
-        f = np.concatenate([b.mass * g, np.cross(frame.first_moment(state.q), gb), b.ct.T @ gb])
+        f[:frame.n] = np.concatenate([b.mass * g, np.cross(frame.first_moment(state.q), gb), b.ct.T @ gb])
         return f, None, None
 
 
@@ -63,10 +70,10 @@ class PointSpringDamper:
     anchor_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     preload: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def evaluate(self, frame: FloatingFrame, t: float, state: State):
-        L = point_jacobian(frame, state, self.x, self.shape)
+    def evaluate(self, model: "BodyModel", t: float, state: State):
+        L = point_jacobian(model, state, self.x, self.shape)
         anchor = np.asarray(self.x if self.anchor is None else self.anchor, float) + np.asarray(self.anchor_velocity) * t
-        p = frame.point_position(state, self.x, self.shape)
+        p = model.frame.point_position(state, self.x, self.shape)
         pd = L @ state.velocity
         k, c = np.asarray(self.stiffness, float), np.asarray(self.damping, float)
         force = -k * (p - anchor) - c * (pd - np.asarray(self.anchor_velocity)) + np.asarray(self.preload)
@@ -81,8 +88,9 @@ class PointLoad:
     shape: np.ndarray
     force: Callable[[float], np.ndarray]
 
-    def evaluate(self, frame: FloatingFrame, t: float, state: State):
-        return frame.point_force(state, self.x, self.shape, np.asarray(self.force(t), float)), None, None
+    def evaluate(self, model: "BodyModel", t: float, state: State):
+        L = point_jacobian(model, state, self.x, self.shape)
+        return L.T @ np.asarray(self.force(t), float), None, None
 
 
 @dataclass(frozen=True)
@@ -93,35 +101,56 @@ class BodyTorque:
     torque: Callable[[float], float]
     axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
 
-    def evaluate(self, frame: FloatingFrame, t: float, state: State):
-        f = np.zeros(frame.n)
+    def evaluate(self, model: "BodyModel", t: float, state: State):
+        f = np.zeros(model.n)
         f[3:6] = float(self.torque(t)) * np.asarray(self.axis, float)
         return f, None, None
 
 
 class BodyModel:
-    """One floating-frame body and its force elements."""
+    """One floating-frame body, point masses moving along fixed directions (coordinates z, such
+    as the rail and sleeper masses of a track), and the force elements between them.
 
-    def __init__(self, frame: FloatingFrame, elements: Sequence[ForceElement] = ()) -> None:
+    Parameters
+    ----------
+    frame
+        The body's floating-frame equations.
+    elements
+        Force elements.
+    other_masses
+        (n_z,) kg, the masses of the z coordinates (their forces come from the elements).
+    """
+
+    def __init__(self, frame: FloatingFrame, elements: Sequence[ForceElement] = (),
+                 other_masses: Sequence[float] = ()) -> None:
         self.frame = frame
         self.elements = tuple(elements)
-        self.n = frame.n
+        self.other_masses = np.asarray(other_masses, float)
+        self.n = frame.n + self.other_masses.size
 
     def evaluate(self, t: float, state: State):
+        nb = self.frame.n
         terms = self.frame.terms(state)
-        F = terms.forces.copy()
-        C = terms.d_velocity.copy()
+        M = np.zeros((self.n, self.n))
+        M[:nb, :nb] = terms.mass
+        M[nb:, nb:] = np.diag(self.other_masses)
+        F = np.zeros(self.n)
+        F[:nb] = terms.forces
+        C = np.zeros((self.n, self.n))
+        C[:nb, :nb] = terms.d_velocity
         K = np.zeros((self.n, self.n))
-        K[:, 6:] = terms.d_elastic
+        K[:nb, 6:nb] = terms.d_elastic
         for element in self.elements:
-            f, dfdv, dfdx = element.evaluate(self.frame, t, state)
+            f, dfdv, dfdx = element.evaluate(self, t, state)
             F -= f
             if dfdv is not None:
                 C -= dfdv
             if dfdx is not None:
                 K -= dfdx
-        return terms.mass, F, C, K
+        return M, F, C, K
 
     def energy(self, state: State) -> float:
-        """Kinetic + strain energy, J (force elements' potentials not included)."""
-        return self.frame.kinetic_energy(state) + self.frame.strain_energy(state)
+        """Kinetic + strain energy of the body and kinetic energy of the other masses, J (force
+        elements' potentials not included)."""
+        return (self.frame.kinetic_energy(state) + self.frame.strain_energy(state)
+                + 0.5 * float(self.other_masses @ state.zd ** 2))

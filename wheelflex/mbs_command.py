@@ -1,4 +1,5 @@
-"""``wheelflex campbell``: the Campbell diagram of a flexible body spinning about its axle."""
+"""``wheelflex campbell`` (Campbell diagram of a body spinning about its axle) and
+``wheelflex simulate`` (a wheelset running over a track, results streamed to HDF5)."""
 
 from __future__ import annotations
 
@@ -47,6 +48,20 @@ def add_mbs_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fmax", type=float, metavar="HZ", help="upper frequency of the plot")
     p.set_defaults(run=_run_campbell)
 
+    p = sub.add_parser(
+        "simulate",
+        help="run a flexible wheelset over a track (scenario TOML) and write the time histories",
+        description="Static equilibrium on the rails at the scenario's speed, then generalized-alpha time "
+        "integration of the floating-frame wheelset with Hertz contacts, wheel defects and the track model. "
+        "Results are written to RESULT.partial as the run goes and renamed to RESULT when it ends.",
+    )
+    p.add_argument("body", help="flexible-body file of a wheelset (wheelflex reduce -o BODY.h5)")
+    p.add_argument("scenario", help="scenario file (TOML; see mbs/scenario.py and README)")
+    p.add_argument("-o", "--output", required=True, metavar="RESULT.h5", help="results file")
+    p.add_argument("--json", metavar="OUT", help="write the run's summary (static and peak contact forces) as JSON")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_run_simulate)
+
 
 def _run_campbell(args: argparse.Namespace) -> int:
     from mbs.body import load_body
@@ -74,4 +89,46 @@ def _run_campbell(args: argparse.Namespace) -> int:
         with atomic_path(args.plot) as tmp:
             plot_campbell(diagram, tmp, args.frame, fmax_hz=args.fmax)
     sys.stdout.flush()
+    return 0
+
+
+def _run_simulate(args: argparse.Namespace) -> int:
+    import os
+
+    from tqdm import tqdm
+
+    from mbs.body import load_body
+    from mbs.scenario import read_scenario
+    from mbs.simulate import simulate
+
+    from .io import write_json
+
+    scenario = read_scenario(args.scenario)
+    body = load_body(args.body, scenario.modes)
+    if os.path.abspath(args.output) in (os.path.abspath(args.body), os.path.abspath(args.scenario)):
+        raise InputError("would overwrite an input file", args.output, "-o")
+    show = not args.quiet and sys.stderr.isatty()
+    bar = tqdm(total=scenario.n_steps, unit="step", disable=not show, desc="time integration", file=sys.stderr)
+
+    def progress(k: int, n: int) -> None:
+        if k % 100 == 0 or k == n:
+            bar.update(k - bar.n)
+
+    try:
+        summary = simulate(body, scenario, args.output, progress)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"wheelflex: stopped; the samples computed so far are in {args.output}.partial (marked incomplete)",
+              file=sys.stderr)
+        return 130
+    bar.close()
+    print(f"body      {args.body}: {body.n_modes} elastic vectors, {body.mass:.6g} kg")
+    print(f"scenario  {args.scenario}: {scenario.speed * 3.6:g} km/h, {scenario.duration:g} s at h = {scenario.step:g} s, "
+          f"track {scenario.track}, {len(scenario.defects)} defect(s)")
+    print(f"steps     {summary['steps']}, {summary['newton_iterations'] / max(summary['steps'], 1):.2f} Newton iterations per step")
+    for name, s0, peak in zip(summary["wheels"], summary["static_force_n"], summary["peak_force_n"]):
+        print(f"contact   {name}: static {s0 / 1e3:.2f} kN, peak {peak / 1e3:.2f} kN")
+    print(f"results   {args.output}")
+    if args.json:
+        write_json(args.json, summary)
     return 0

@@ -1,0 +1,214 @@
+"""Scenario files (TOML) for ``wheelflex simulate``: what runs over what, how fast, for how long.
+
+```toml
+[run]
+duration = 0.1          # s
+step = 1e-5             # s
+rho_inf = 0.9           # generalized-α high-frequency damping
+output_every = 10       # steps between stored samples
+modes = "fmax=2000"     # elastic vectors to use (default all)
+
+[vehicle]
+speed_kmh = 300.0
+axle_load_kn = 140.0    # static vertical load of the axle on the rails, wheelset weight included
+
+[suspension]            # primary suspension at each journal, to a bogie frame moving at the speed
+stiffness = [1.0e6, 1.0e6, 1.0e6]   # N/m along x, y, z
+damping = [0.0, 0.0, 1.0e4]         # N s/m
+
+[contact]
+hertz = "seed004"       # or a number: C_H in N/m^1.5
+
+[track]
+model = "co-running"    # or "rigid"
+# rail_mass, pad_stiffness, pad_damping, sleeper_mass, ballast_stiffness, ballast_damping
+
+[irregularity]          # optional: vertical rail irregularity from seed 001's spectra
+seed = 1
+scale = 1.0
+
+[[defect]]
+wheel = "tread_ring_right"
+type = "flat"           # flat: length (m), centre_deg; polygon: order, amplitude (m), phase_deg
+length = 0.05
+```
+
+Every field is checked; a wrong one gives an InputError naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from wheelflex.errors import InputError
+
+from .contact import TrackParameters
+
+_KNOWN = {
+    "run": {"duration", "step", "rho_inf", "output_every", "modes", "stiffening"},
+    "vehicle": {"speed_kmh", "axle_load_kn"},
+    "suspension": {"stiffness", "damping"},
+    "contact": {"hertz"},
+    "track": {"model", "rail_mass", "pad_stiffness", "pad_damping", "sleeper_mass", "ballast_stiffness",
+              "ballast_damping"},
+    "irregularity": {"seed", "scale", "shortest", "longest"},
+    "defect": {"wheel", "type", "length", "centre_deg", "order", "amplitude", "phase_deg"},
+}
+
+
+@dataclass(frozen=True)
+class DefectSpec:
+    wheel: str
+    kind: str
+    length: float = 0.0
+    centre_deg: float = 180.0
+    order: int = 0
+    amplitude: float = 0.0
+    phase_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A checked scenario (SI units inside; km/h and kN only as read from the file)."""
+
+    source: str
+    duration: float
+    step: float
+    speed: float  # m/s
+    axle_load: float  # N
+    rho_inf: float = 0.9
+    output_every: int = 10
+    modes: str | None = None
+    stiffening: bool = True
+    suspension_stiffness: tuple[float, float, float] = (1.0e6, 1.0e6, 1.0e6)
+    suspension_damping: tuple[float, float, float] = (0.0, 0.0, 1.0e4)
+    hertz: float | None = None  # None: seed 004's C_H from the ring radius
+    track: str = "rigid"
+    track_parameters: TrackParameters = field(default_factory=TrackParameters)
+    irregularity: dict | None = None
+    defects: tuple[DefectSpec, ...] = ()
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.step))
+
+
+def _number(source: str, where: str, value: Any, positive: bool = True, minimum: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(f"must be a number, got {value!r}", source, where)
+    if positive and not value > 0:
+        raise InputError(f"must be positive, got {value!r}", source, where)
+    if minimum is not None and value < minimum:
+        raise InputError(f"must be at least {minimum:g}, got {value!r}", source, where)
+    return float(value)
+
+
+def _triple(source: str, where: str, value: Any) -> tuple[float, float, float]:
+    if not isinstance(value, list) or len(value) != 3:
+        raise InputError(f"must be a list of three numbers (x, y, z), got {value!r}", source, where)
+    return tuple(_number(source, f"{where}[{i}]", v, positive=False, minimum=0.0) for i, v in enumerate(value))
+
+
+def read_scenario(path: str | Path) -> Scenario:
+    """Read and check a scenario file."""
+    source = str(path)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputError("no such file", source) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML ({exc})", source) from None
+    for table, value in data.items():
+        if table not in _KNOWN:
+            raise InputError(f"unknown table (known: {', '.join(sorted(_KNOWN))})", source, f"[{table}]")
+        rows = value if table == "defect" else [value]
+        if table == "defect" and not isinstance(value, list):
+            raise InputError("must be an array of tables, [[defect]]", source, "[defect]")
+        for row in rows:
+            if not isinstance(row, dict):
+                raise InputError("must be a table", source, f"[{table}]")
+            for key in row:
+                if key not in _KNOWN[table]:
+                    raise InputError(f"unknown field (known: {', '.join(sorted(_KNOWN[table]))})", source, f"{table}.{key}")
+    run = data.get("run", {})
+    vehicle = data.get("vehicle", {})
+    for table, key in (("run", "duration"), ("run", "step"), ("vehicle", "speed_kmh"), ("vehicle", "axle_load_kn")):
+        if key not in data.get(table, {}):
+            raise InputError("missing", source, f"{table}.{key}")
+    duration = _number(source, "run.duration", run["duration"])
+    step = _number(source, "run.step", run["step"])
+    if step > duration:
+        raise InputError(f"step {step:g} s is longer than the duration {duration:g} s", source, "run.step")
+    if step > 1e-3:
+        raise InputError(f"{step:g} s cannot resolve a wheel-rail contact (Hertz periods are below 1 ms); use 1e-4 s or less",
+                         source, "run.step")
+    rho = _number(source, "run.rho_inf", run.get("rho_inf", 0.9), positive=False, minimum=0.0)
+    if rho > 1:
+        raise InputError(f"must be in [0, 1], got {rho}", source, "run.rho_inf")
+    every = run.get("output_every", 10)
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise InputError(f"must be a positive integer, got {every!r}", source, "run.output_every")
+    modes = run.get("modes")
+    if modes is not None and not isinstance(modes, str):
+        raise InputError(f"must be a text such as \"0-19\" or \"fmax=2000\", got {modes!r}", source, "run.modes")
+    stiffening = run.get("stiffening", True)
+    if not isinstance(stiffening, bool):
+        raise InputError(f"must be true or false, got {stiffening!r}", source, "run.stiffening")
+    speed = _number(source, "vehicle.speed_kmh", vehicle["speed_kmh"]) / 3.6
+    load = _number(source, "vehicle.axle_load_kn", vehicle["axle_load_kn"]) * 1e3
+    susp = data.get("suspension", {})
+    k = _triple(source, "suspension.stiffness", susp.get("stiffness", [1.0e6, 1.0e6, 1.0e6]))
+    c = _triple(source, "suspension.damping", susp.get("damping", [0.0, 0.0, 1.0e4]))
+    if k[0] <= 0 or k[1] <= 0:
+        raise InputError("x and y stiffness must be positive: nothing else holds the wheelset along the track and "
+                         "sideways (no creep forces yet)", source, "suspension.stiffness")
+    hertz_value = data.get("contact", {}).get("hertz", "seed004")
+    hertz = None if hertz_value == "seed004" else _number(source, "contact.hertz", hertz_value)
+    track = data.get("track", {})
+    model = track.get("model", "rigid")
+    if model not in ("rigid", "co-running"):
+        raise InputError(f"must be \"rigid\" or \"co-running\", got {model!r}", source, "track.model")
+    defaults = TrackParameters()
+    params = TrackParameters(**{name: _number(source, f"track.{name}", track.get(name, getattr(defaults, name)))
+                                for name in defaults.__dataclass_fields__})
+    irregularity = None
+    if "irregularity" in data:
+        irr = data["irregularity"]
+        seed = irr.get("seed", 1)
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise InputError(f"must be a non-negative integer, got {seed!r}", source, "irregularity.seed")
+        irregularity = {"seed": seed,
+                        "scale": _number(source, "irregularity.scale", irr.get("scale", 1.0), positive=False, minimum=0.0),
+                        "shortest": _number(source, "irregularity.shortest", irr.get("shortest", 0.01)),
+                        "longest": _number(source, "irregularity.longest", irr.get("longest", 50.0))}
+        if not irregularity["shortest"] < irregularity["longest"]:
+            raise InputError("shortest must be below longest", source, "irregularity.shortest")
+    defects = []
+    for i, row in enumerate(data.get("defect", [])):
+        where = f"defect[{i}]"
+        if "wheel" not in row or not isinstance(row["wheel"], str):
+            raise InputError("needs wheel = the name of a tread ring", source, f"{where}.wheel")
+        kind = row.get("type")
+        if kind == "flat":
+            if "length" not in row:
+                raise InputError("missing", source, f"{where}.length")
+            defects.append(DefectSpec(row["wheel"], "flat", length=_number(source, f"{where}.length", row["length"]),
+                                      centre_deg=_number(source, f"{where}.centre_deg", row.get("centre_deg", 180.0),
+                                                         positive=False)))
+        elif kind == "polygon":
+            order = row.get("order")
+            if isinstance(order, bool) or not isinstance(order, int) or order < 1:
+                raise InputError(f"must be a positive integer, got {order!r}", source, f"{where}.order")
+            defects.append(DefectSpec(row["wheel"], "polygon", order=order,
+                                      amplitude=_number(source, f"{where}.amplitude", row.get("amplitude")),
+                                      phase_deg=_number(source, f"{where}.phase_deg", row.get("phase_deg", 0.0), positive=False)))
+        else:
+            raise InputError(f"must be \"flat\" or \"polygon\", got {kind!r}", source, f"{where}.type")
+    return Scenario(source=source, duration=duration, step=step, speed=speed, axle_load=load, rho_inf=rho,
+                    output_every=every, modes=modes, stiffening=stiffening, suspension_stiffness=k, suspension_damping=c,
+                    hertz=hertz, track=model, track_parameters=params, irregularity=irregularity, defects=tuple(defects))

@@ -1,0 +1,302 @@
+"""A wheelset running over a track: build the model of a scenario, find its static equilibrium on
+the rails, integrate, and stream the results to HDF5 as the run proceeds.
+
+The results file is written under ``TARGET.partial`` while the run goes on (flushed every block of
+samples, readable at any time, root attribute ``complete = False``) and renamed onto the target
+when the run ends, so a run that is stopped keeps what it computed and never leaves a partial file
+under the target's name or overwrites an earlier result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable
+
+import h5py
+import numpy as np
+
+from wheelflex.errors import InputError, SolverError
+
+from .body import Body
+from .contact import CoRunningTrack, WheelRailContact
+from .defects import Combined, HaversineFlat, Polygon, TrackIrregularity
+from .floating_frame import FloatingFrame, State
+from .integrator import GeneralizedAlpha, initial_acceleration, step
+from .model import BodyModel, Gravity, PointSpringDamper
+from .scenario import Scenario
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True, eq=False)
+class WheelsetModel:
+    """The assembled model: body equations with its elements, the contacts (one per wheel), the
+    suspension elements (one per journal) and the rolling initial state."""
+
+    model: BodyModel
+    contacts: tuple[WheelRailContact, ...]
+    suspension: tuple[PointSpringDamper, ...]
+    wheel_names: tuple[str, ...]
+    journal_names: tuple[str, ...]
+    rolling_radius: float
+
+
+def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
+    """The scenario's wheelset model. Raises InputError for a body without journals or rings."""
+    names = [p.name for p in body.interfaces]
+    journals = [n for n in ("journal_left", "journal_right") if n in names]
+    if len(journals) != 2:
+        raise InputError("a wheelset run needs interfaces journal_left and journal_right", body.path, "interfaces")
+    if not body.rings:
+        raise InputError("a wheelset run needs the tread rings (/rings)", body.path, "rings")
+    frame = FloatingFrame(body, stiffening=scenario.stiffening and body.geometric_stiffness is not None and body.n_modes > 0)
+    journal_load = 0.5 * (scenario.axle_load - body.mass * GRAVITY)
+    if journal_load < 0:
+        raise InputError(f"{scenario.axle_load / 1e3:g} kN is less than the wheelset's own weight "
+                         f"({body.mass * GRAVITY / 1e3:.3g} kN)", scenario.source, "vehicle.axle_load_kn")
+    V = scenario.speed
+    suspension = []
+    for name in journals:
+        point = body.interface(name)
+        suspension.append(PointSpringDamper(point.x, point.translation, scenario.suspension_stiffness,
+                                            scenario.suspension_damping, anchor=tuple(point.x),
+                                            anchor_velocity=(V, 0.0, 0.0), preload=(0.0, 0.0, -journal_load)))
+    ring_names = {r.name for r in body.rings}
+    for d in scenario.defects:
+        if d.wheel not in ring_names:
+            raise InputError(f"no tread ring {d.wheel!r} (rings: {', '.join(sorted(ring_names))})", scenario.source, "defect.wheel")
+    contacts, masses, elements = [], [], [Gravity((0.0, 0.0, -GRAVITY)), *suspension]
+    for i, ring in enumerate(body.rings):
+        parts = []
+        for d in scenario.defects:
+            if d.wheel != ring.name:
+                continue
+            if d.kind == "flat":
+                if not d.length < ring.radius:
+                    raise InputError(f"a flat of {d.length:g} m on a wheel of radius {ring.radius:g} m", scenario.source,
+                                     "defect.length")
+                parts.append(HaversineFlat(d.length, ring.radius, np.radians(d.centre_deg)))
+            else:
+                parts.append(Polygon(d.order, d.amplitude, np.radians(d.phase_deg)))
+        defect = None if not parts else parts[0] if len(parts) == 1 else Combined(tuple(parts))
+        irregularity = None
+        if scenario.irregularity is not None:
+            irr = scenario.irregularity
+            irregularity = TrackIrregularity(seed=irr["seed"] + i, scale=irr["scale"], shortest=irr["shortest"],
+                                             longest=irr["longest"])
+        rail = None
+        if scenario.track == "co-running":
+            rail = len(masses)
+            masses += [scenario.track_parameters.rail_mass, scenario.track_parameters.sleeper_mass]
+            elements.append(CoRunningTrack(scenario.track_parameters, rail, rail + 1))
+        contacts.append(WheelRailContact(ring, scenario.hertz, defect, irregularity, rail))
+    elements += contacts
+    model = BodyModel(frame, elements, masses)
+    radius = float(np.mean([r.radius for r in body.rings]))
+    return WheelsetModel(model, tuple(contacts), tuple(suspension), tuple(r.name for r in body.rings), tuple(journals), radius)
+
+
+def static_equilibrium(wm: WheelsetModel, speed: float = 0.0, turned: float = 0.0, tol: float = 1e-10,
+                       max_iter: int = 60) -> State:
+    """The wheelset on its contacts under gravity and the journal loads, rolling steadily at
+    ``speed`` (m/s; centrifugal loads included, accelerations zero): Newton on the translation, the
+    elastic and the track coordinates, the orientation held (turned by ``turned`` rad about y)."""
+    model = wm.model
+    m = model.frame.m
+    nz = model.other_masses.size
+    nb = model.frame.n
+    # a first guess: the Hertz and track deflections under the static wheel load
+    wheel_load = sum(-s.preload[2] for s in wm.suspension) / len(wm.contacts) + model.frame.body.mass * GRAVITY / len(wm.contacts)
+    c = wm.contacts[0]
+    sink = (wheel_load / c.c_h) ** (2.0 / 3.0)
+    z = np.zeros(nz)
+    for element in model.elements:
+        if isinstance(element, CoRunningTrack):
+            p = element.p
+            z[element.sleeper] = -wheel_load / p.ballast_stiffness
+            z[element.rail] = z[element.sleeper] - wheel_load / p.pad_stiffness
+    sink += -z.min() if nz else 0.0
+    p0 = np.array([np.cos(turned / 2), 0.0, np.sin(turned / 2), 0.0])
+    state = rolling(State(np.array([0.0, 0.0, -sink]), p0, np.zeros(m), np.zeros(3),
+                          np.zeros(3), np.zeros(m), z, np.zeros(nz)), speed, wm.rolling_radius)
+    free = np.r_[0:3, 6:nb + nz]
+    for iteration in range(max_iter):
+        _, F, _, K = model.evaluate(0.0, state)
+        Kf = K[np.ix_(free, free)]
+        delta = np.zeros(model.n)
+        delta[free] = np.linalg.lstsq(Kf, -F[free], rcond=None)[0]
+        # Hertz contact is stiffening: limit the vertical step so the contact is not jumped over
+        scale = min(1.0, 2e-4 / max(abs(delta[2]), 1e-300))
+        delta *= scale
+        state = State(state.r + delta[:3], state.p, state.q + delta[6:nb], state.v, state.omega, state.qd,
+                      state.z + delta[nb:], state.zd)
+        if scale == 1.0 and np.abs(F[free]).max() <= tol * max(wheel_load, 1.0):
+            return state
+    raise SolverError(f"no static equilibrium on the rails after {max_iter} Newton steps "
+                      f"(residual {np.abs(F[free]).max():.3g} N)")
+
+
+def settle_suspension(wm: WheelsetModel, state: State) -> WheelsetModel:
+    """The model with the suspension anchors moved to where the journals sit in ``state``, so the
+    bogie frame stands at its own static position and the springs carry the journal loads only."""
+    moved = []
+    for spring in wm.suspension:
+        p = wm.model.frame.point_position(state, spring.x, spring.shape)
+        moved.append(dataclasses.replace(spring, anchor=tuple(p)))
+    by_id = {id(old): new for old, new in zip(wm.suspension, moved)}
+    elements = [by_id.get(id(e), e) for e in wm.model.elements]
+    model = BodyModel(wm.model.frame, elements, wm.model.other_masses)
+    return dataclasses.replace(wm, model=model, suspension=tuple(moved))
+
+
+def steady_rolling(wm: WheelsetModel, speed: float, step_angle: float = 1e-3) -> tuple[WheelsetModel, State]:
+    """The wheelset rolling steadily at ``speed`` (m/s): the static equilibrium with the rolling
+    velocities, the suspension settled there (two passes), plus the elastic velocities of a
+    deformation that stays still in space while the body turns under it (rotating bending):
+    q̇ = dq/dθ · θ̇, from equilibria turned by ±step_angle. Returns the settled model and the state."""
+    state = static_equilibrium(wm, speed)
+    for _ in range(2):
+        wm = settle_suspension(wm, state)
+        state = static_equilibrium(wm, speed)
+    if wm.model.frame.m == 0:
+        return wm, state
+    ahead = static_equilibrium(wm, speed, step_angle)
+    behind = static_equilibrium(wm, speed, -step_angle)
+    spin = speed / wm.rolling_radius
+    qd = spin * (ahead.q - behind.q) / (2 * step_angle)
+    return wm, State(state.r, state.p, state.q, state.v, state.omega, qd, state.z, state.zd)
+
+
+def rolling(state: State, speed: float, radius: float) -> State:
+    """The state rolling forward (+x) at ``speed`` m/s: ṙ = (V, 0, 0), ω = (0, V/R, 0)."""
+    return State(state.r, state.p, state.q, np.array([speed, 0.0, 0.0]), np.array([0.0, speed / radius, 0.0]),
+                 state.qd, state.z, state.zd)
+
+
+class ResultWriter:
+    """Streams samples to ``target.partial``; :meth:`finish` marks the file complete and renames
+    it onto ``target``. Datasets (k samples): ``time`` (k,) s; ``r`` (k, 3) m; ``orientation``
+    (k, 4) unit quaternion (w, x, y, z); ``q`` (k, m); ``v`` (k, 3) m/s; ``omega`` (k, 3) rad/s,
+    body frame; ``qd`` (k, m); ``z``/``zd`` (k, n_z) track coordinates (m, m/s), on a track model;
+    ``contact/normal_force`` (k, wheels) N; ``contact/penetration`` (k, wheels) m;
+    ``contact/theta`` (k, wheels) rad, body angle of the contact point; ``contact/x`` (k, wheels) m;
+    ``journal_force`` (k, journals, 3) N, the suspension force on the wheelset. Datasets with no
+    columns (q of a rigid wheelset, z of a rigid track) are left out."""
+
+    def __init__(self, target: str | Path, wm: WheelsetModel, attrs: dict, block: int = 256) -> None:
+        self.target = os.fspath(target)
+        self.partial = self.target + ".partial"
+        folder = os.path.dirname(os.path.abspath(self.target))
+        os.makedirs(folder, exist_ok=True)
+        self.file = h5py.File(self.partial, "w", track_order=True)
+        f = self.file
+        f.attrs["format"] = "wheelflex-result"
+        f.attrs["version"] = "1.0.0"
+        f.attrs["complete"] = False
+        for key, value in attrs.items():
+            f.attrs[key] = value
+        m = wm.model.frame.m
+        nz = wm.model.other_masses.size
+        w, j = len(wm.contacts), len(wm.suspension)
+        shapes = {"time": (), "r": (3,), "orientation": (4,), "q": (m,), "v": (3,), "omega": (3,), "qd": (m,),
+                  "z": (nz,), "zd": (nz,), "contact/normal_force": (w,), "contact/penetration": (w,),
+                  "contact/theta": (w,), "contact/x": (w,), "journal_force": (j, 3)}
+        # no empty datasets: a rigid track moves nothing else, a rigid wheelset has no q
+        shapes = {name: shape for name, shape in shapes.items() if 0 not in shape}
+        f.create_group("contact", track_order=True)
+        self.datasets = {name: f.create_dataset(name, (0, *shape), maxshape=(None, *shape), dtype="f8",
+                                                chunks=(block, *shape)) for name, shape in shapes.items()}
+        f["contact"].attrs["wheels"] = json.dumps(list(wm.wheel_names))
+        f.attrs["journals"] = json.dumps(list(wm.journal_names))
+        self.block = block
+        self.buffer: dict[str, list] = {name: [] for name in shapes}
+        self.count = 0
+
+    def add(self, t: float, state: State, wm: WheelsetModel) -> None:
+        readings = [c.last for c in wm.contacts]
+        row = {"time": t, "r": state.r, "orientation": state.p, "q": state.q, "v": state.v, "omega": state.omega,
+               "qd": state.qd, "z": state.z, "zd": state.zd,
+               "contact/normal_force": [r.force for r in readings],
+               "contact/penetration": [r.penetration for r in readings],
+               "contact/theta": [r.theta for r in readings], "contact/x": [r.x for r in readings],
+               "journal_force": [s.evaluate(wm.model, t, state)[0][:3] for s in wm.suspension]}
+        for name, rows in self.buffer.items():
+            rows.append(row[name])
+        if len(self.buffer["time"]) >= self.block:
+            self.flush()
+
+    def flush(self) -> None:
+        n = len(self.buffer["time"])
+        if not n:
+            return
+        for name, rows in self.buffer.items():
+            ds = self.datasets[name]
+            ds.resize(self.count + n, axis=0)
+            ds[self.count:] = np.asarray(rows, float).reshape((n, *ds.shape[1:]))
+            rows.clear()
+        self.count += n
+        self.file.flush()
+
+    def finish(self) -> None:
+        self.flush()
+        self.file.attrs["complete"] = True
+        self.file.close()
+        os.replace(self.partial, self.target)
+
+    def abandon(self, reason: str) -> None:
+        """Keep what was computed in ``target.partial``, marked incomplete with the reason."""
+        try:
+            self.flush()
+            self.file.attrs["stopped"] = reason
+            self.file.close()
+        except Exception:  # the file may already be unusable; the samples flushed so far stay
+            pass
+
+
+def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
+             progress: Callable[[int, int], None] | None = None) -> dict:
+    """Run a scenario. Returns a summary (peak and static contact forces per wheel, steps,
+    Newton iterations) and, with ``output``, writes the results file."""
+    wm = build_model(body, scenario)
+    wm, state = steady_rolling(wm, scenario.speed)
+    for c in wm.contacts:  # the static readings
+        c.evaluate(wm.model, 0.0, state)
+    static_forces = [c.last.force for c in wm.contacts]
+    scheme = GeneralizedAlpha(rho_inf=scenario.rho_inf, rtol=1e-8)
+    h = scenario.step
+    vdot = initial_acceleration(wm.model, 0.0, state)
+    accel = vdot.copy()
+    writer = None
+    if output is not None:
+        writer = ResultWriter(output, wm, {"body": body.path, "scenario": json.dumps(asdict(scenario), default=str),
+                                           "labels": json.dumps(list(body.labels))})
+        writer.add(0.0, state, wm)
+    peak = np.zeros(len(wm.contacts))
+    iterations = 0
+    n = scenario.n_steps
+    try:
+        for k in range(n):
+            t = k * h
+            result = step(wm.model, t, h, state, vdot, accel, scheme)
+            state, vdot, accel = result.state, result.vdot, result.accel
+            iterations += result.iterations
+            # the readings of the converged step
+            for c in wm.contacts:
+                c.evaluate(wm.model, t + h, state)
+            peak = np.maximum(peak, [c.last.force for c in wm.contacts])
+            if writer is not None and (k + 1) % scenario.output_every == 0:
+                writer.add(t + h, state, wm)
+            if progress is not None:
+                progress(k + 1, n)
+    except BaseException as exc:
+        if writer is not None:
+            writer.abandon(f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
+        raise
+    if writer is not None:
+        writer.finish()
+    return {"static_force_n": static_forces, "peak_force_n": peak.tolist(), "steps": n,
+            "newton_iterations": iterations, "final_time_s": n * h, "wheels": list(wm.wheel_names)}

@@ -1,0 +1,191 @@
+"""A flexible wheelset rolling on its rails: static equilibrium, the wheel-flat impact pattern of
+seeds 002/003 (once per revolution, growing with the flat's length, lower for the flexible than
+for the rigid wheelset), the results file written as the run goes, and the scenario's checks."""
+
+import dataclasses
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from mbs.body import load_body
+from mbs.scenario import DefectSpec, read_scenario
+from mbs.simulate import GRAVITY, build_model, simulate, steady_rolling
+from spinning_bodies import wheelset_file
+from wheelflex.cli import main
+from wheelflex.errors import InputError
+
+pytestmark = pytest.mark.slow
+
+SCENARIO = """
+[run]
+duration = {duration}
+step = 1e-5
+output_every = 2
+[vehicle]
+speed_kmh = {speed}
+axle_load_kn = 140
+[track]
+model = "{track}"
+{defects}
+"""
+
+
+def scenario(tmp_path, speed=300.0, duration=0.01, track="co-running", flat=None, centre=170.0, name="s.toml"):
+    defects = "" if flat is None else (f'[[defect]]\nwheel = "tread_ring_right"\ntype = "flat"\nlength = {flat}\n'
+                                       f"centre_deg = {centre}\n")
+    path = tmp_path / name
+    path.write_text(SCENARIO.format(duration=duration, speed=speed, track=track, defects=defects))
+    return read_scenario(path)
+
+
+@pytest.fixture(scope="module")
+def body():
+    return load_body(wheelset_file())
+
+
+@pytest.fixture(scope="module")
+def rigid():
+    return load_body(wheelset_file(), modes=[])
+
+
+@pytest.mark.parametrize("track, speed", [("rigid", 0.0), ("co-running", 0.0), ("co-running", 300.0)])
+def test_static_equilibrium_carries_the_axle_load(body, tmp_path, track, speed):
+    """At rest the two contacts carry the axle load (journal loads + weight) and the settled
+    suspension exactly its preload; rolling, the vertical balance includes the centrifugal force of
+    the coarse mesh's mass unbalance (its centre of mass sits 0.11 mm off the axle)."""
+    sc = scenario(tmp_path, track=track, speed=speed if speed else 100.0)
+    wm, state = steady_rolling(build_model(body, sc), speed / 3.6)
+    forces = []
+    for c in wm.contacts:
+        c.evaluate(wm.model, 0.0, state)
+        forces.append(c.last.force)
+        assert c.last.force == pytest.approx(c.c_h * c.last.penetration ** 1.5)
+    springs = sum(s.evaluate(wm.model, 0.0, state)[0][2] for s in wm.suspension)
+    inertial = wm.model.frame.terms(state).forces[2]
+    weight = wm.model.frame.body.mass * GRAVITY
+    # rolling, the suspension dampers see what is left of the journals' velocity after the rotating
+    # bending's q̇ (estimated from turned equilibria): a few tens of N
+    assert sum(forces) + springs - weight - inertial == pytest.approx(0.0, abs=(1e-6 if speed == 0 else 1e-3) * 140e3)
+    assert -springs == pytest.approx(140e3 - weight, rel=1e-4 if speed == 0 else 1e-3)
+    if speed == 0.0:
+        assert sum(forces) == pytest.approx(140e3, rel=1e-4)
+    assert forces[0] == pytest.approx(forces[1], rel=0.02)
+
+
+def run(body, sc, path=None):
+    return simulate(body, sc, path)
+
+
+def test_flat_impact_once_per_revolution_and_flexible_below_rigid(body, rigid, tmp_path):
+    """300 km/h, 50 mm flat, co-running track, 1.3 revolutions: the contact force of the flat wheel
+    peaks when the flat is under it, once per revolution; the flexible wheelset's peak is lower than
+    the rigid wheelset's (seed 003: 275 against 320 kN)."""
+    speed = 300.0
+    radius = body.rings[0].radius
+    period = 2 * np.pi * radius / (speed / 3.6)
+    sc = scenario(tmp_path, speed=speed, duration=1.3 * period, flat=0.05, centre=175.0)
+    out = tmp_path / "flat.h5"
+    summary = run(body, sc, out)
+    with h5py.File(out) as f:
+        assert f.attrs["complete"]
+        t = f["time"][:]
+        N = f["contact/normal_force"][:, 1]
+        theta = f["contact/theta"][:, 1]
+        assert f["q"].shape == (t.size, body.n_modes) and f["journal_force"].shape == (t.size, 2, 3)
+    static = summary["static_force_n"][1]
+    high = N > 2 * static
+    # impacts: groups of samples above twice the static load
+    starts = np.flatnonzero(high[1:] & ~high[:-1]) + 1
+    first, second = t[starts[0]], t[starts[-1]]
+    print(f"impacts at {first * 1e3:.2f} and {second * 1e3:.2f} ms, revolution {period * 1e3:.2f} ms; "
+          f"peak {N.max() / 1e3:.1f} kN, static {static / 1e3:.1f} kN")
+    assert len(starts) >= 2
+    assert second - first == pytest.approx(period, rel=0.02)
+    # the flat is under the wheel at each impact (within its 50 mm arc plus the landing after it)
+    for k in (starts[0], starts[-1]):
+        assert abs(np.degrees((theta[k] - np.radians(175.0) + np.pi) % (2 * np.pi) - np.pi)) < 25
+    rigid_summary = run(rigid, dataclasses.replace(sc, duration=0.5 * period))
+    flexible_peak, rigid_peak = summary["peak_force_n"][1], rigid_summary["peak_force_n"][1]
+    print(f"50 mm flat at 300 km/h: flexible {flexible_peak / 1e3:.1f} kN, rigid {rigid_peak / 1e3:.1f} kN")
+    assert flexible_peak < rigid_peak
+
+
+def test_impact_grows_with_flat_length_and_speed_table(body, rigid, tmp_path):
+    """Peaks for 30 and 50 mm at 300 km/h (longer flat, higher peak), and the 50 mm flat at
+    100-400 km/h for the flexible and the rigid wheelset, printed as a table."""
+    radius = body.rings[0].radius
+
+    def peak(b, speed, flat):
+        spin = speed / 3.6 / radius
+        duration = np.radians(180.0 - 170.0) / spin + 0.004
+        return run(b, scenario(tmp_path, speed=speed, duration=duration, flat=flat))["peak_force_n"][1]
+
+    short, long = peak(body, 300.0, 0.03), peak(body, 300.0, 0.05)
+    print(f"300 km/h: 30 mm flat {short / 1e3:.1f} kN, 50 mm flat {long / 1e3:.1f} kN")
+    assert long > short > 1.2 * 70e3
+    print("50 mm flat, co-running track: speed km/h, flexible kN, rigid kN")
+    for speed in (100.0, 200.0, 300.0, 400.0):
+        print(f"  {speed:5.0f}  {peak(body, speed, 0.05) / 1e3:7.1f}  {peak(rigid, speed, 0.05) / 1e3:7.1f}")
+
+
+def test_a_stopped_run_keeps_its_samples_and_leaves_the_target_alone(body, tmp_path):
+    sc = scenario(tmp_path, duration=0.004)
+    target = tmp_path / "run.h5"
+    target.write_bytes(b"an earlier result")
+
+    def stop(k, n):
+        if k == 1500 // 5:
+            raise KeyboardInterrupt
+
+    sc = dataclasses.replace(sc, output_every=1)
+    with pytest.raises(KeyboardInterrupt):
+        simulate(body, sc, target, progress=stop)
+    assert target.read_bytes() == b"an earlier result"
+    with h5py.File(str(target) + ".partial") as f:
+        assert not f.attrs["complete"] and f.attrs["stopped"] == "KeyboardInterrupt"
+        assert f["time"].shape[0] >= 256 and np.all(np.diff(f["time"][:]) > 0)
+
+
+def test_simulate_command(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(SCENARIO.format(duration=0.001, speed=200, track="rigid", defects=""))
+    out, summary = tmp_path / "r.h5", tmp_path / "r.json"
+    assert main(["simulate", str(wheelset_file()), str(path), "-o", str(out), "--json", str(summary)]) == 0
+    data = json.loads(summary.read_text())
+    # within the centrifugal force of the coarse mesh's unbalance (0.15 kg m at 121 rad/s: 2.2 kN)
+    assert data["steps"] == 100 and sum(data["static_force_n"]) == pytest.approx(140e3, abs=2.2e3)
+    assert "static" in capsys.readouterr().out
+    with h5py.File(out) as f:
+        assert f.attrs["complete"] and f["time"].shape == (51,)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[run]\nduration = 0.1\nstep = 1e-5\n[vehicle]\nspeed_kmh = 300\naxle_load_kn = 140\n[track]\nmodel = 'soft'\n",
+     "s.toml: track.model: must be \"rigid\" or \"co-running\""),
+    ("[run]\nduration = 0.1\nstep = 0.01\n[vehicle]\nspeed_kmh = 300\naxle_load_kn = 140\n",
+     "s.toml: run.step: 0.01 s cannot resolve a wheel-rail contact"),
+    ("[run]\nduration = 0.1\nstep = 1e-5\n[vehicle]\nspeed_kmh = 300\n", "s.toml: vehicle.axle_load_kn: missing"),
+    ("[run]\nduration = 0.1\nstep = 1e-5\nstpe = 3\n[vehicle]\nspeed_kmh = 300\naxle_load_kn = 140\n",
+     "s.toml: run.stpe: unknown field"),
+    ("[run]\nduration = 0.1\nstep = 1e-5\n[vehicle]\nspeed_kmh = -3\naxle_load_kn = 140\n",
+     "s.toml: vehicle.speed_kmh: must be positive"),
+    ("[run]\nduration = 0.1\nstep = 1e-5\n[vehicle]\nspeed_kmh = 300\naxle_load_kn = 140\n[[defect]]\nwheel = 'x'\n"
+     "type = 'crack'\n", "s.toml: defect[0].type: must be \"flat\" or \"polygon\""),
+    ("[run\n", "s.toml: not valid TOML"),
+])
+def test_bad_scenarios_are_named(tmp_path, text, message):
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as err:
+        read_scenario(path)
+    assert message in str(err.value)
+
+
+def test_bad_scenario_against_the_body(body, tmp_path):
+    sc = scenario(tmp_path)
+    with pytest.raises(InputError, match="defect.wheel: no tread ring 'middle'"):
+        build_model(body, dataclasses.replace(sc, defects=(DefectSpec("middle", "flat", length=0.05),)))
+    with pytest.raises(InputError, match="vehicle.axle_load_kn: 5 kN is less than the wheelset's own weight"):
+        build_model(body, dataclasses.replace(sc, axle_load=5e3))
