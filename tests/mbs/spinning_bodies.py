@@ -37,14 +37,20 @@ def cylinder_along_y_file(size: float = 0.06, n_modes: int = 10) -> Path:
 
 
 @functools.cache
-def wheelset_file(n_modes: int = 20, tread_harmonics: int = 2) -> Path:
-    """Body file of the coarse `standard` wheelset (32-node rolling circles): free-free modes, the
-    journals' RBE3 attachment modes and the tread-harmonic attachment modes up to n = 2."""
+def coarse_wheelset():
+    """(built wheelset, assembled FE model) of the coarse `standard` wheelset, 32-node rolling circles."""
     from meshes.spec import load_preset, with_mesh
     from meshes.wheelset import build_wheelset
 
     built = build_wheelset(with_mesh(load_preset("standard"), size=0.15, local_factor=0.6, ring_nodes=32))
-    fem = assemble(built.mesh, built.materials)
+    return built, assemble(built.mesh, built.materials)
+
+
+@functools.cache
+def wheelset_file(n_modes: int = 20, tread_harmonics: int = 2) -> Path:
+    """Body file of the coarse `standard` wheelset: free-free modes, the journals' RBE3
+    attachment modes and the tread-harmonic attachment modes up to n = 2."""
+    built, fem = coarse_wheelset()
     options = ReductionOptions(method="irm", n_modes=n_modes, tread_harmonics=tread_harmonics, check_modes=0)
     body = reduce_model(fem, built.materials, options)
     path = Path(tempfile.mkdtemp(prefix="wheelflex-mbs-")) / f"wheelset_{n_modes}_{tread_harmonics}.h5"

@@ -74,6 +74,70 @@ def test_static_equilibrium_carries_the_axle_load(body, tmp_path, track, speed):
     assert forces[0] == pytest.approx(forces[1], rel=0.02)
 
 
+def test_static_equilibrium_matches_the_full_fe_model(body, tmp_path):
+    """At rest on rigid rails: the contact forces equal the statics of the full FE body (vertical
+    force and moment about x with its own centre of mass), and the elastic deflection of each
+    journal relative to its wheel's contact point equals the full FE static solution under the same
+    loads (RBE3 journal loads, gravity, the contact forces at the contact nodes) within 2 %. The
+    wheel's position is its ring's mean: the full FE also sinks locally under a point force at one
+    node, which Hertz theory already counts and the tread-harmonic basis does not carry."""
+    from fe.mass_properties import mass_properties, rigid_body_modes
+    from fe.solvers import free_modes
+    from reduction.inertia_relief import InertiaRelief, statically_determinate_support
+    from reduction.interfaces import distribution, mesh_interface
+    from spinning_bodies import coarse_wheelset
+
+    built, fem = coarse_wheelset()
+    mesh = built.mesh
+    sc = scenario(tmp_path, track="rigid")
+    wm, state = steady_rolling(build_model(body, sc), 0.0)
+    frame = wm.model.frame
+    P = -wm.suspension[0].preload[2]
+    N = []
+    for c in wm.contacts:
+        c.evaluate(wm.model, 0.0, state)
+        N.append(c.last.force)
+    # statics of the FE body: ΣN = 2P + W, moment about x through the origin
+    props = mass_properties(mesh, built.materials)
+    W = props.mass * GRAVITY
+    y = [ring.y for ring in body.rings]
+    yj = [body.interface(name).x[1] for name in wm.journal_names]
+    # N0 + N1 = 2P + W;  N0 y0 + N1 y1 = P (yj0 + yj1) + W y_cm
+    A = np.array([[1.0, 1.0], [y[0], y[1]]])
+    expected = np.linalg.solve(A, [2 * P + W, P * sum(yj) + W * props.centre_of_mass[1]])
+    print(f"contact forces {np.round(np.array(N) / 1e3, 3)} kN, FE statics {np.round(expected / 1e3, 3)} kN")
+    assert np.allclose(N, expected, rtol=0.02)
+    # full FE under the same loads
+    f = (fem.M @ np.tile([0.0, 0.0, -GRAVITY], mesh.n_nodes))
+    journal_nodes = []
+    for name in wm.journal_names:
+        itf = mesh_interface(mesh, name, name, "rbe3")
+        dofs = (3 * itf.nodes[:, None] + np.arange(3)).ravel()
+        unit = distribution(itf, mesh.nodes)[:, 2]  # nodal forces of a unit master force along z
+        f[dofs] += -P * unit
+        journal_nodes.append((dofs, unit))
+    contact_nodes = []
+    for c, force in zip(wm.contacts, N):
+        ring = c.ring
+        k = int(np.argmin(np.abs(np.abs(ring.theta) - np.pi)))
+        node = int(np.argmin(np.linalg.norm(mesh.nodes - ring.coordinates[k], axis=1)))
+        assert np.linalg.norm(mesh.nodes[node] - ring.coordinates[k]) < 1e-9
+        f[3 * node + 2] += force
+        contact_nodes.append((node, k))
+    rigid = free_modes(fem.K, fem.M, 1, rigid_modes=rigid_body_modes(mesh.nodes)).rigid_shapes
+    relief = InertiaRelief(fem.K, fem.M, rigid, statically_determinate_support(mesh.nodes))
+    u = relief.solve(f)
+    relief.close()
+    for (dofs, unit), (node, k), name, c in zip(journal_nodes, contact_nodes, wm.journal_names, wm.contacts):
+        # the RBE3 master's motion is the work conjugate of its force: unit · u
+        ring_nodes = [int(np.argmin(np.linalg.norm(mesh.nodes - x, axis=1))) for x in c.ring.coordinates]
+        fe_rel = unit @ u[dofs] - u[3 * np.array(ring_nodes) + 2].mean()
+        point = body.interface(name)
+        reduced_rel = (point.translation @ state.q)[2] - (c.ring.shapes @ state.q)[:, 2].mean()
+        print(f"{name}: journal minus wheel (ring mean) deflection, reduced {reduced_rel * 1e6:.2f} um, full FE {fe_rel * 1e6:.2f} um")
+        assert reduced_rel == pytest.approx(fe_rel, rel=0.02)
+
+
 def run(body, sc, path=None):
     return simulate(body, sc, path)
 
@@ -189,3 +253,28 @@ def test_bad_scenario_against_the_body(body, tmp_path):
         build_model(body, dataclasses.replace(sc, defects=(DefectSpec("middle", "flat", length=0.05),)))
     with pytest.raises(InputError, match="vehicle.axle_load_kn: 5 kN is less than the wheelset's own weight"):
         build_model(body, dataclasses.replace(sc, axle_load=5e3))
+
+
+def test_polygon_order_20_resonates_with_an_axle_mode(tmp_path):
+    """Seed 002 §5: a 20th-order polygon (20 µm) on one wheel excites an axle bending mode when its
+    passing frequency 20 V/(2πR) meets the mode. With the second bending pair (138.6 Hz here), the
+    pair's modal amplitude at the matching speed is more than twice that at 0.8 and 1.25 times it."""
+    sub = load_body(wheelset_file(), modes="fmax=400")
+    target = [i for i, label in enumerate(sub.labels) if label.startswith("bending 2")]
+    assert len(target) == 2
+    f_mode = sub.frequencies_hz[target].mean()
+    radius = sub.rings[0].radius
+    base = scenario(tmp_path, track="rigid")
+    rms = {}
+    for ratio in (0.8, 1.0, 1.25):
+        speed = ratio * f_mode * 2 * np.pi * radius / 20
+        sc = dataclasses.replace(base, speed=speed, duration=0.2, step=5e-5, output_every=1,
+                                 defects=(DefectSpec("tread_ring_right", "polygon", order=20, amplitude=2e-5),))
+        out = tmp_path / f"polygon_{ratio}.h5"
+        simulate(sub, sc, out)
+        with h5py.File(out) as f:
+            t = f["time"][:]
+            amplitude = np.linalg.norm(f["q"][:, target], axis=1)
+        rms[ratio] = np.sqrt(np.mean(amplitude[t > 0.1] ** 2))
+        print(f"passing frequency {ratio:.2f} x {f_mode:.1f} Hz ({speed * 3.6:.1f} km/h): bending-2 rms {rms[ratio]:.3e}")
+    assert rms[1.0] > 2 * rms[0.8] and rms[1.0] > 2 * rms[1.25]
