@@ -62,6 +62,20 @@ def add_mbs_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_run_simulate)
 
+    p = sub.add_parser(
+        "frf",
+        help="frequency-response functions of the contact forces to a vertical rail displacement",
+        description="Linearise the wheelset of a scenario about its steady rolling state and give the contact "
+        "forces and wheel-over-rail motions per unit vertical rail displacement (seed 004 Figs. 4 and 6).",
+    )
+    p.add_argument("body", help="flexible-body file of a wheelset")
+    p.add_argument("scenario", help="scenario file (its speed, load, suspension, contact and track are used)")
+    p.add_argument("--freqs", default="1:2000:400", metavar="A:B:N", help="frequencies in Hz: N from A to B (default 1:2000:400)")
+    p.add_argument("--rails", choices=("both", "left", "right"), default="both", help="which rails move (in phase)")
+    p.add_argument("--json", metavar="OUT", help="write the FRFs as JSON (magnitude and phase)")
+    p.add_argument("--plot", metavar="PNG", help="draw the contact-force FRFs")
+    p.set_defaults(run=_run_frf)
+
 
 def _run_campbell(args: argparse.Namespace) -> int:
     from mbs.body import load_body
@@ -131,4 +145,68 @@ def _run_simulate(args: argparse.Namespace) -> int:
     print(f"results   {args.output}")
     if args.json:
         write_json(args.json, summary)
+    return 0
+
+
+def _run_frf(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from mbs.body import load_body
+    from mbs.frf import contact_frf
+    from mbs.scenario import read_scenario
+    from mbs.simulate import build_model, steady_rolling
+
+    from .io import atomic_path, write_json
+
+    try:
+        a, b, n = args.freqs.split(":")
+        freqs = np.linspace(float(a), float(b), int(n))
+        if not (0 < float(a) < float(b) and int(n) >= 2):
+            raise ValueError
+    except ValueError:
+        raise InputError(f"expected A:B:N with 0 < A < B and N >= 2 (Hz), got {args.freqs!r}", "--freqs") from None
+    scenario = read_scenario(args.scenario)
+    body = load_body(args.body, scenario.modes)
+    wm, state = steady_rolling(build_model(body, scenario), scenario.speed)
+    names = list(wm.wheel_names)
+    if args.rails == "both":
+        excited = tuple(range(len(names)))
+    else:
+        wanted = [i for i, name in enumerate(names) if name.endswith(args.rails)]
+        if not wanted:
+            raise InputError(f"no {args.rails} wheel among {', '.join(names)}", args.body, "rings")
+        excited = tuple(wanted)
+    frf = contact_frf(wm, state, freqs, excited)
+    peak = np.argmax(np.abs(frf.contact_force).max(axis=1))
+    print(f"body      {args.body}: {body.n_modes} elastic vectors; {scenario.speed * 3.6:g} km/h, track {scenario.track}")
+    print(f"rails     {', '.join(names[i] for i in excited)} moving, {freqs[0]:g}..{freqs[-1]:g} Hz ({freqs.size})")
+    print(f"peak      {np.abs(frf.contact_force[peak]).max() / 1e6:.4g} MN/m at {freqs[peak]:.1f} Hz")
+    if args.json:
+        write_json(args.json, {
+            "frequencies_hz": freqs.tolist(), "wheels": names, "excited": [names[i] for i in excited],
+            "contact_force_n_per_m": {name: {"magnitude": np.abs(frf.contact_force[:, i]).tolist(),
+                                             "phase_rad": np.angle(frf.contact_force[:, i]).tolist()}
+                                      for i, name in enumerate(names)},
+            "wheel_minus_rail_m_per_m": {name: {"magnitude": np.abs(frf.wheel_minus_rail[:, i]).tolist(),
+                                                "phase_rad": np.angle(frf.wheel_minus_rail[:, i]).tolist()}
+                                         for i, name in enumerate(names)},
+        })
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(8, 5), dpi=120)
+        for i, name in enumerate(names):
+            ax.semilogy(freqs, np.abs(frf.contact_force[:, i]) / 1e6, label=name)
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("contact force per rail displacement (MN/m)")
+        ax.set_title(f"contact FRF, {scenario.speed * 3.6:g} km/h, {scenario.track} track")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend()
+        fig.tight_layout()
+        with atomic_path(args.plot) as tmp:
+            fig.savefig(tmp, format="png")
+        plt.close(fig)
     return 0

@@ -278,3 +278,43 @@ def test_polygon_order_20_resonates_with_an_axle_mode(tmp_path):
         rms[ratio] = np.sqrt(np.mean(amplitude[t > 0.1] ** 2))
         print(f"passing frequency {ratio:.2f} x {f_mode:.1f} Hz ({speed * 3.6:.1f} km/h): bending-2 rms {rms[ratio]:.3e}")
     assert rms[1.0] > 2 * rms[0.8] and rms[1.0] > 2 * rms[1.25]
+
+
+def test_contact_frf_of_the_rigid_wheelset_is_the_mass_on_hertz_springs(rigid, body, tmp_path):
+    """Rigid wheelset on rigid rails, both rails moving in phase: m ẍ + (k_L + k_R + 2k_s + 2iωc) x
+    = (k_L + k_R) η and ΔN_w = k_w (η − x), with k_w the linearised Hertz stiffnesses and k_s, c the
+    suspension's vertical stiffness and damping. The flexible wheelset agrees at low frequency."""
+    from mbs.frf import contact_frf
+
+    sc = scenario(tmp_path, track="rigid", speed=100.0)
+    freqs = np.array([5.0, 50.0, 150.0, 300.0, 1000.0])
+    wm, state = steady_rolling(build_model(rigid, sc), sc.speed)
+    frf = contact_frf(wm, state, freqs)
+    k = []
+    for c in wm.contacts:
+        c.evaluate(wm.model, 0.0, state)
+        k.append(1.5 * c.c_h * np.sqrt(c.last.penetration))
+    ks, cs = sc.suspension_stiffness[2], sc.suspension_damping[2]
+    w = 2 * np.pi * freqs
+    x = sum(k) / (sum(k) + 2 * ks + 2j * w * cs - w ** 2 * rigid.mass)
+    for i in range(2):
+        expected = k[i] * (1 - x)
+        assert np.allclose(frf.contact_force[:, i], expected, rtol=1e-3), (frf.contact_force[:, i], expected)
+    resonance = np.sqrt(sum(k) / rigid.mass) / (2 * np.pi)
+    print(f"rigid wheelset on Hertz springs: {resonance:.1f} Hz; |dN/d eta| at 50 Hz {abs(frf.contact_force[1, 0]) / 1e6:.1f} MN/m")
+    wm_f, state_f = steady_rolling(build_model(body, sc), sc.speed)
+    flexible = contact_frf(wm_f, state_f, freqs[:1])
+    assert np.allclose(flexible.contact_force[0], frf.contact_force[0], rtol=0.02)
+
+
+def test_frf_command(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(SCENARIO.format(duration=0.01, speed=200, track="co-running", defects=""))
+    out, png = tmp_path / "frf.json", tmp_path / "frf.png"
+    assert main(["frf", str(wheelset_file()), str(path), "--freqs", "10:1000:12", "--json", str(out), "--plot", str(png)]) == 0
+    data = json.loads(out.read_text())
+    assert len(data["frequencies_hz"]) == 12 and set(data["contact_force_n_per_m"]) == {"tread_ring_left", "tread_ring_right"}
+    assert all(m > 0 for m in data["contact_force_n_per_m"]["tread_ring_left"]["magnitude"])
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert main(["frf", str(wheelset_file()), str(path), "--freqs", "5:1"]) == 2
+    assert "--freqs: expected A:B:N" in capsys.readouterr().err
