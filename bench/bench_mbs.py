@@ -102,7 +102,7 @@ s.linearSolverType = exu.LinearSolverType.EigenDense
 t0 = time.perf_counter()
 mbs.SolveDynamic(s)
 wall = time.perf_counter() - t0
-print(json.dumps({{"coordinates": mbs.systemData.NumberOfCoordinates()[0], "steps": {steps}, "wall_s": wall,
+print(json.dumps({{"coordinates": len(mbs.systemData.GetODE2Coordinates()), "steps": {steps}, "wall_s": wall,
                   "step_us": 1e6 * wall / {steps}, "real_time_factor": {steps} * {step} / wall}}))
 """
 

@@ -24,6 +24,7 @@ from .body import Ring
 from .defects import Defect, TrackIrregularity
 from .floating_frame import State
 from .model import BodyModel, point_jacobian
+from .rotation import skew
 
 
 def hertz_constant_seed004(radius: float) -> float:
@@ -112,7 +113,7 @@ class WheelRailContact:
             grad[nb + self.rail_index] += 1.0
         penetration = z_rail - (p[2] - dr)
         # θ_c moves when the body turns: δd = d × δθ, so dθ_c = (d_z δd_x − d_x δd_z)/(d_x² + d_z²)
-        dd = np.cross(d, np.eye(3))  # row i: d × e_i
+        dd = skew(d).T  # row i: d × e_i
         dtheta = (d[2] * dd[:, 0] - d[0] * dd[:, 2]) / max(d[0] ** 2 + d[2] ** 2, 1e-300)
         grad[3:6] += dr_dtheta * dtheta
         return penetration, grad, theta, float(p[0])

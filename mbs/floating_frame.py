@@ -29,6 +29,7 @@ equation of the file's ``/rotating`` group (seed 002 eq. 3 with the opposite sig
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -65,8 +66,9 @@ class State:
         """(6 + m_e,) the body's velocities (ṙ, ω, q̇)."""
         return np.concatenate([self.v, self.omega, self.qd])
 
-    @property
+    @cached_property
     def rotation(self) -> np.ndarray:
+        """(3, 3) body → inertial, computed once per state."""
         return quaternion_to_matrix(self.p)
 
 

@@ -158,3 +158,51 @@ def integrate(model: Model, state: State, t_end: float, h: float, scheme: Genera
         if progress:
             progress(t)
     return state
+
+
+@dataclass(frozen=True)
+class StepControl:
+    """Step-size control by the local error estimate of Newmark-type schemes (Zienkiewicz and
+    Xie): the pose error of a step is about h² |β − 1/6| |a₊ − a|. A step is accepted when that
+    estimate, weighted to metres (rotations × 1 m, modal coordinates / √mass, others as they are),
+    is below ``tolerance`` (m); the next step is h (tolerance/error)^(1/3) × 0.9, between
+    ``h_min`` and ``h_max`` and at most doubled. A Newton failure halves the step."""
+
+    tolerance: float
+    h_min: float
+    h_max: float
+    modal_weight: float = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class AdaptiveResult:
+    result: StepResult
+    h: float
+    h_next: float
+    rejected: int
+
+
+def adaptive_step(model: Model, t: float, h: float, state: State, vdot: np.ndarray, accel: np.ndarray,
+                  scheme: GeneralizedAlpha, control: StepControl) -> AdaptiveResult:
+    """One accepted step from t with a trial size h, shrinking it until the error estimate passes."""
+    _, _, beta, _ = scheme.coefficients
+    m = state.q.size
+    weight = np.ones(vdot.size)
+    weight[6:6 + m] = control.modal_weight
+    rejected = 0
+    while True:
+        try:
+            result = step(model, t, h, state, vdot, accel, scheme)
+        except SolverError:
+            if h <= control.h_min:
+                raise
+            h = max(0.5 * h, control.h_min)
+            rejected += 1
+            continue
+        error = h * h * abs(beta - 1 / 6) * np.abs(result.accel - accel) * weight
+        ratio = float(error.max()) / control.tolerance
+        grow = 2.0 if ratio == 0 else min(2.0, 0.9 * ratio ** (-1 / 3))
+        if ratio <= 1.0 or h <= control.h_min:
+            return AdaptiveResult(result, h, float(np.clip(h * grow, control.h_min, control.h_max)), rejected)
+        h = max(h * max(grow, 0.2), control.h_min)
+        rejected += 1

@@ -14,7 +14,7 @@ from typing import Callable, Protocol, Sequence
 import numpy as np
 
 from .floating_frame import FloatingFrame, State
-from .rotation import skew
+from .rotation import cross, skew
 
 
 def point_jacobian(model: "BodyModel", state: State, x: np.ndarray, shape: np.ndarray) -> np.ndarray:
@@ -51,7 +51,7 @@ class Gravity:
         gb = state.rotation.T @ g
         f = np.zeros(model.n)
         # the rotation row is ∫ρ u × Aᵀg = c × Aᵀg (c = ∫ρ u already carries the mass)
-        f[:frame.n] = np.concatenate([b.mass * g, np.cross(frame.first_moment(state.q), gb), b.ct.T @ gb])
+        f[:frame.n] = np.concatenate([b.mass * g, cross(frame.first_moment(state.q), gb), b.ct.T @ gb])
         return f, None, None
 
 

@@ -5,6 +5,8 @@
 duration = 0.1          # s
 step = 1e-5             # s
 rho_inf = 0.9           # generalized-α high-frequency damping
+step_control = false    # true: variable steps up to `step`, local pose error below `tolerance`
+tolerance = 1e-8        # m
 output_every = 10       # steps between stored samples
 modes = "fmax=2000"     # elastic vectors to use (default all)
 
@@ -49,7 +51,7 @@ from wheelflex.errors import InputError
 from .contact import TrackParameters
 
 _KNOWN = {
-    "run": {"duration", "step", "rho_inf", "output_every", "modes", "stiffening"},
+    "run": {"duration", "step", "rho_inf", "output_every", "modes", "stiffening", "step_control", "tolerance"},
     "vehicle": {"speed_kmh", "axle_load_kn"},
     "suspension": {"stiffness", "damping"},
     "contact": {"hertz"},
@@ -84,6 +86,8 @@ class Scenario:
     output_every: int = 10
     modes: str | None = None
     stiffening: bool = True
+    step_control: bool = False
+    tolerance: float = 1e-8
     suspension_stiffness: tuple[float, float, float] = (1.0e6, 1.0e6, 1.0e6)
     suspension_damping: tuple[float, float, float] = (0.0, 0.0, 1.0e4)
     hertz: float | None = None  # None: seed 004's C_H from the ring radius
@@ -159,6 +163,10 @@ def read_scenario(path: str | Path) -> Scenario:
     stiffening = run.get("stiffening", True)
     if not isinstance(stiffening, bool):
         raise InputError(f"must be true or false, got {stiffening!r}", source, "run.stiffening")
+    step_control = run.get("step_control", False)
+    if not isinstance(step_control, bool):
+        raise InputError(f"must be true or false, got {step_control!r}", source, "run.step_control")
+    tolerance = _number(source, "run.tolerance", run.get("tolerance", 1e-8))
     speed = _number(source, "vehicle.speed_kmh", vehicle["speed_kmh"]) / 3.6
     load = _number(source, "vehicle.axle_load_kn", vehicle["axle_load_kn"]) * 1e3
     susp = data.get("suspension", {})
@@ -210,5 +218,6 @@ def read_scenario(path: str | Path) -> Scenario:
         else:
             raise InputError(f"must be \"flat\" or \"polygon\", got {kind!r}", source, f"{where}.type")
     return Scenario(source=source, duration=duration, step=step, speed=speed, axle_load=load, rho_inf=rho,
-                    output_every=every, modes=modes, stiffening=stiffening, suspension_stiffness=k, suspension_damping=c,
+                    output_every=every, modes=modes, stiffening=stiffening, step_control=step_control,
+                    tolerance=tolerance, suspension_stiffness=k, suspension_damping=c,
                     hertz=hertz, track=model, track_parameters=params, irregularity=irregularity, defects=tuple(defects))

@@ -25,7 +25,7 @@ from .body import Body
 from .contact import CoRunningTrack, WheelRailContact
 from .defects import Combined, HaversineFlat, Polygon, TrackIrregularity
 from .floating_frame import FloatingFrame, State
-from .integrator import GeneralizedAlpha, initial_acceleration, step
+from .integrator import GeneralizedAlpha, StepControl, adaptive_step, initial_acceleration, step
 from .model import BodyModel, Gravity, PointSpringDamper
 from .scenario import Scenario
 
@@ -278,25 +278,44 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
     peak = np.zeros(len(wm.contacts))
     iterations = 0
     n = scenario.n_steps
+    control = None
+    if scenario.step_control:
+        control = StepControl(scenario.tolerance, h_min=h / 1000, h_max=h,
+                              modal_weight=1.0 / np.sqrt(body.mass))
+    steps = rejected = 0
+    h_used = []
+    t = 0.0
     try:
-        for k in range(n):
-            t = k * h
-            result = step(wm.model, t, h, state, vdot, accel, scheme)
+        while t < scenario.duration * (1 - 1e-12):
+            if control is None:
+                result = step(wm.model, t, h, state, vdot, accel, scheme)
+                h_step = h
+            else:
+                trial = min(h_next if steps else h, scenario.duration - t)
+                adaptive = adaptive_step(wm.model, t, trial, state, vdot, accel, scheme, control)
+                result, h_step, h_next = adaptive.result, adaptive.h, adaptive.h_next
+                rejected += adaptive.rejected
             state, vdot, accel = result.state, result.vdot, result.accel
             iterations += result.iterations
+            steps += 1
+            t = steps * h if control is None else t + h_step
+            h_used.append(h_step)
             # the readings of the converged step
             for c in wm.contacts:
-                c.evaluate(wm.model, t + h, state)
+                c.evaluate(wm.model, t, state)
             peak = np.maximum(peak, [c.last.force for c in wm.contacts])
-            if writer is not None and (k + 1) % scenario.output_every == 0:
-                writer.add(t + h, state, wm)
+            if writer is not None and steps % scenario.output_every == 0:
+                writer.add(t, state, wm)
             if progress is not None:
-                progress(k + 1, n)
+                progress(min(steps, n) if control is None else int(round(t / scenario.duration * n)), n)
+            if control is None and steps >= n:
+                break
     except BaseException as exc:
         if writer is not None:
             writer.abandon(f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
         raise
     if writer is not None:
         writer.finish()
-    return {"static_force_n": static_forces, "peak_force_n": peak.tolist(), "steps": n,
-            "newton_iterations": iterations, "final_time_s": n * h, "wheels": list(wm.wheel_names)}
+    return {"static_force_n": static_forces, "peak_force_n": peak.tolist(), "steps": steps,
+            "rejected_steps": rejected, "smallest_step_s": float(min(h_used)), "largest_step_s": float(max(h_used)),
+            "newton_iterations": iterations, "final_time_s": t, "wheels": list(wm.wheel_names)}

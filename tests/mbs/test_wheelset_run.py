@@ -318,3 +318,18 @@ def test_frf_command(tmp_path, capsys):
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert main(["frf", str(wheelset_file()), str(path), "--freqs", "5:1"]) == 2
     assert "--freqs: expected A:B:N" in capsys.readouterr().err
+
+
+def test_step_control_keeps_the_impact_with_fewer_steps(body, tmp_path):
+    """50 mm flat at 300 km/h over 4 ms: steps up to 50 µs under a 1e-8 m local error keep the peak
+    within 1 % of the fixed 5 µs run with less than half its steps, and shrink only near the impact."""
+    sc = scenario(tmp_path, speed=300.0, duration=0.004, flat=0.05, centre=175.0)
+    fixed = run(body, dataclasses.replace(sc, step=5e-6))
+    adaptive = run(body, dataclasses.replace(sc, step=5e-5, step_control=True, tolerance=1e-8))
+    print(f"peak: fixed 5 us {fixed['peak_force_n'][1] / 1e3:.2f} kN in {fixed['steps']} steps; adaptive "
+          f"{adaptive['peak_force_n'][1] / 1e3:.2f} kN in {adaptive['steps']} steps ({adaptive['rejected_steps']} rejected, "
+          f"{adaptive['smallest_step_s'] * 1e6:.1f}..{adaptive['largest_step_s'] * 1e6:.1f} us)")
+    assert adaptive["peak_force_n"][1] == pytest.approx(fixed["peak_force_n"][1], rel=0.01)
+    assert adaptive["steps"] < 0.5 * fixed["steps"]
+    assert adaptive["largest_step_s"] == pytest.approx(5e-5) and adaptive["smallest_step_s"] < 2e-5
+    assert adaptive["final_time_s"] == pytest.approx(0.004, rel=1e-9)
