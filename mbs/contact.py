@@ -132,10 +132,13 @@ class WheelRailContact:
 
 @dataclass(frozen=True)
 class TrackParameters:
-    """Seed 004's co-running track under one wheel: rail mass on a pad over a sleeper on ballast.
+    """The co-running track under one wheel: rail mass on a pad over a sleeper on ballast.
 
-    Masses in kg, stiffnesses in N/m, damping in N s/m (defaults: UIC60 rail over half a sleeper
-    bay, a stiff pad and ballast, as in seed 004's model)."""
+    Masses in kg, stiffnesses in N/m, damping in N s/m. The defaults are typical values chosen
+    here, not taken from a paper: about 100 kg of rail taking part, a stiff pad (650 MN/m,
+    75 kN s/m), 150 kg of sleeper, ballast 120 MN/m and 50 kN s/m. Seed 004 (Table 1) has a
+    co-running sleeper alone on ballast of 1.5e8 N/m and 1.9e5 N s/m; give those in the scenario's
+    [track] table to follow it."""
 
     rail_mass: float = 100.0
     pad_stiffness: float = 6.5e8
