@@ -50,11 +50,13 @@ def spin_terms(body: Body, axis: np.ndarray = SPIN_AXIS) -> tuple[np.ndarray, np
     return 0.5 * (G - G.T), 0.5 * (C + C.T), L
 
 
-def spin_matrices(body: Body, omega: float, axis: np.ndarray = SPIN_AXIS, stiffening: bool = True) -> SpinMatrices:
+def spin_matrices(body: Body, omega: float, axis: np.ndarray = SPIN_AXIS, stiffening: bool = True,
+                  terms: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> SpinMatrices:
     """The linear elastic equations at constant spin ``omega`` (rad/s) about ``axis``.
 
-    ``stiffening`` adds Ω² Kσ when the file has it and the axis is y (it was computed for that)."""
-    G, C, L = spin_terms(body, axis)
+    ``stiffening`` adds Ω² Kσ when the file has it and the axis is y (it was computed for that);
+    ``terms`` are :func:`spin_terms` of the axis when already at hand (they do not depend on Ω)."""
+    G, C, L = spin_terms(body, axis) if terms is None else terms
     K = body.stiffness - omega ** 2 * C
     e = np.asarray(axis, float) / np.linalg.norm(axis)
     if stiffening and body.geometric_stiffness is not None and np.allclose(e, SPIN_AXIS):
@@ -164,10 +166,10 @@ def campbell(body: Body, speeds: np.ndarray, axis: np.ndarray = SPIN_AXIS, stiff
     m = body.n_modes
     lam = np.empty((speeds.size, m), complex)
     vecs = np.empty((speeds.size, m, m), complex)
-    order = np.arange(m)
     mac_min = np.ones(m)
+    terms = spin_terms(body, axis)
     for s, omega in enumerate(speeds):
-        l, x = eigenmodes(spin_matrices(body, omega, axis, stiffening))
+        l, x = eigenmodes(spin_matrices(body, omega, axis, stiffening, terms))
         if s:
             # curve k continues with the speed-s mode that the assignment pairs with it
             score = mac(vecs[s - 1], x)

@@ -234,14 +234,6 @@ class FloatingFrame:
         return cross(state.r, self.linear_momentum(state)) + body_part
 
     # -- loads --------------------------------------------------------------------------------
-    def point_force(self, state: State, x: np.ndarray, shape: np.ndarray, force: np.ndarray) -> np.ndarray:
-        """(n,) generalised force of an inertial force (3,) N at the material point with reference
-        position x (3,) and elastic shape (3, m_e): [F; u × AᵀF; Φᵀ AᵀF]."""
-        A = state.rotation
-        fb = A.T @ force
-        u = x + shape @ state.q
-        return np.concatenate([force, cross(u, fb), shape.T @ fb])
-
     def point_moment(self, state: State, rotation_shape: np.ndarray, moment: np.ndarray) -> np.ndarray:
         """(n,) generalised force of an inertial moment (3,) N m at a master node whose elastic
         rotation shape is (3, m_e): [0; AᵀT; Ψᵀ AᵀT]."""
@@ -251,8 +243,3 @@ class FloatingFrame:
     def point_position(self, state: State, x: np.ndarray, shape: np.ndarray) -> np.ndarray:
         """(3,) m inertial position r + A (x + Φ q) of a material point."""
         return state.r + state.rotation @ (x + shape @ state.q)
-
-    def point_velocity(self, state: State, x: np.ndarray, shape: np.ndarray) -> np.ndarray:
-        """(3,) m/s inertial velocity ṙ + A (ω × u + Φ q̇) of a material point."""
-        u = x + shape @ state.q
-        return state.v + state.rotation @ (cross(state.omega, u) + shape @ state.qd)
