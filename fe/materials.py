@@ -64,6 +64,19 @@ def check_material(m: Material, source: str = "material") -> None:
         raise InputError(f"Poisson's ratio must lie in (-1, 0.5), got {m.nu:g}", source, "nu")
     if m.rho <= 0:
         raise InputError(f"density must be positive, got {m.rho:g} kg/m^3", source, "rho")
+    # Values a factor 1e3-1e12 off are the usual sign of another unit system (N-mm-t: E in MPa,
+    # rho in t/mm^3); the bounds span everything from elastomer layers to tungsten.
+    if not PLAUSIBLE_MODULUS[0] <= m.E <= PLAUSIBLE_MODULUS[1]:
+        raise InputError(f"Young's modulus {m.E:g} Pa is outside {PLAUSIBLE_MODULUS[0]:g}..{PLAUSIBLE_MODULUS[1]:g} Pa; "
+                         "wheelflex works in SI units (steel: 210e9)", source, "E")
+    if not PLAUSIBLE_DENSITY[0] <= m.rho <= PLAUSIBLE_DENSITY[1]:
+        raise InputError(f"density {m.rho:g} kg/m^3 is outside {PLAUSIBLE_DENSITY[0]:g}..{PLAUSIBLE_DENSITY[1]:g} kg/m^3; "
+                         "wheelflex works in SI units (steel: 7850)", source, "rho")
+
+
+#: Young's modulus (Pa) and density (kg/m^3) a wheelset material can have
+PLAUSIBLE_MODULUS = (1e6, 1e12)
+PLAUSIBLE_DENSITY = (100.0, 25000.0)
 
 
 #: the steel of ``../shared/reference``: E = 210 GPa, nu = 0.3, rho = 7850 kg/m^3

@@ -137,6 +137,24 @@ def _check_arrays(nodes: np.ndarray, cells: np.ndarray, source: str) -> None:
         raise InputError("an element refers to a point that does not exist", source, "cells")
 
 
+#: the largest side of a mesh's bounding box must lie in this range, m: a wheelset is 1.5-2.5 m
+#: long; a mesh 1000 times larger (or smaller) is in millimetres (or kilometres), not metres
+PLAUSIBLE_EXTENT = (1e-3, 50.0)
+
+
+def check_extent(nodes: np.ndarray, source: str, field: str = "points") -> None:
+    """Raise :class:`InputError` when the bounding box says the mesh is not in metres."""
+    used = nodes if nodes.size else np.zeros((1, 3))
+    extent = float(np.max(used.max(axis=0) - used.min(axis=0)))
+    low, high = PLAUSIBLE_EXTENT
+    if extent > high:
+        raise InputError(f"the model is {extent:.4g} m across; wheelflex works in metres: is it in "
+                         f"millimetres? (scale it by 0.001)", source, field)
+    if extent < low:
+        raise InputError(f"the model is {extent:.4g} m across; wheelflex works in metres (the largest side "
+                         f"must be at least {low:g} m)", source, field)
+
+
 def read_mesh(path: str | os.PathLike[str]) -> Mesh:
     """Read and check a volume mesh from any format meshio reads (.msh, .vtu, .vtk, .inp, ...).
 
@@ -164,9 +182,12 @@ def read_mesh(path: str | os.PathLike[str]) -> Mesh:
     except InputError:
         raise
     except Exception as err:  # meshio's readers raise many types; the user needs the reason
-        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        reason = (str(err).strip().splitlines()[0] if str(err).strip()
+                  else f"not a valid {os.path.splitext(source)[1] or 'mesh'} file ({type(err).__name__})")
         raise InputError(f"cannot read mesh: {reason}", source) from None
-    return _from_meshio(raw, source)
+    mesh = _from_meshio(raw, source)
+    check_extent(mesh.nodes[np.unique(mesh.cells)], source)
+    return mesh
 
 
 def _meshio_read(source: str):

@@ -251,49 +251,154 @@ def write_body(body, path: str | Path, mesh_nodes: np.ndarray, compress: bool = 
 
 
 class _Reader:
-    """Dataset access that turns every problem into one FormatError naming the dataset."""
+    """Dataset access that turns every problem into one FormatError naming the dataset.
+
+    Nothing is read before its metadata is checked: only hard links inside the file are followed
+    (no soft or external links, no external or virtual storage), the type and shape must be the
+    expected ones, and no dataset may claim more memory than its stored bytes can hold
+    (``MAX_EXPANSION`` times, gzip's bound, plus 1 MiB), so a damaged file cannot make the reader
+    allocate without bound."""
 
     def __init__(self, f: h5py.File, path: str) -> None:
         self.f, self.path = f, path
+        self.current = "/"
 
     def fail(self, name: str, problem: str) -> FormatError:
         return FormatError(problem, self.path, name)
 
+    def check_links(self, limit: int = 20000) -> None:
+        """Walk the whole tree once, through links only (nothing is read): every link must be a
+        hard link inside the file, each object met once (no cycles), at most ``limit`` of them."""
+        seen: set = set()
+        stack: list[tuple[str, h5py.Group]] = [("", self.f)]
+        while stack:
+            prefix, group = stack.pop()
+            for name in group:
+                where = f"{prefix}{name}"
+                self.current = where
+                link = group.get(name, getlink=True)
+                if not isinstance(link, h5py.HardLink):
+                    kind = "an external link" if isinstance(link, h5py.ExternalLink) else "a soft link"
+                    raise self.fail(where, f"is {kind}; links are not followed")
+                if len(seen) >= limit:
+                    raise self.fail(where, f"more than {limit} objects; damaged")
+                obj = group[name]
+                token = h5py.h5o.get_info(obj.id).token if hasattr(h5py.h5o.get_info(obj.id), "token") \
+                    else h5py.h5o.get_info(obj.id).addr
+                if token in seen:
+                    raise self.fail(where, "links back to an object met before; damaged")
+                seen.add(token)
+                if isinstance(obj, h5py.Group):
+                    stack.append((where + "/", obj))
+
+    def node(self, name: str):
+        """The object at ``name`` (a group or dataset); :meth:`check_links` has vetted every link."""
+        self.current = name
+        try:
+            return self.f[name]
+        except KeyError:
+            raise self.fail(name, "missing") from None
+
+    def has(self, name: str) -> bool:
+        return name in self.f
+
+    def group(self, name: str) -> h5py.Group:
+        obj = self.node(name)
+        if not isinstance(obj, h5py.Group):
+            raise self.fail(name, "is a dataset, not a group")
+        return obj
+
+    def members(self, name: str) -> list[str]:
+        """Member names of a group, in creation order."""
+        return list(self.group(name).keys())
+
     def get(self, name: str, shape: tuple | None = None, kind: str = "f", finite: bool = True) -> np.ndarray:
-        if name not in self.f:
-            raise self.fail(name, "missing")
-        obj = self.f[name]
+        obj = self.node(name)
         if not isinstance(obj, h5py.Dataset):
             raise self.fail(name, "is a group, not a dataset")
+        plist = obj.id.get_create_plist()
+        if obj.is_virtual or plist.get_external_count() > 0:
+            raise self.fail(name, "keeps its data outside the file; external storage is not followed")
+        dtype = obj.dtype
+        if kind == "U":
+            if h5py.check_string_dtype(dtype) is None:
+                raise self.fail(name, f"expected text, found {dtype}")
+        elif dtype.kind not in ("iu" if kind == "i" else "fiu") or dtype.fields is not None:
+            raise self.fail(name, f"expected {'integers' if kind == 'i' else 'numbers'}, found {dtype}")
+        if obj.shape is None:
+            raise self.fail(name, "has no data (null dataspace)")
+        if shape is not None:
+            if len(obj.shape) != len(shape) or any(s is not None and s != d for s, d in zip(shape, obj.shape)):
+                want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+                raise self.fail(name, f"shape {obj.shape}, expected {want}")
+        claimed = int(np.prod(obj.shape, dtype=np.float64)) * max(dtype.itemsize, 1)
+        stored = obj.id.get_storage_size()
+        if claimed > MAX_EXPANSION * stored + 2**20:
+            raise self.fail(name, f"claims {claimed} bytes from {stored} stored; damaged")
         try:
             data = obj.asstr()[()] if kind == "U" else obj[()]
-        except (OSError, ValueError, TypeError) as err:
+        except (OSError, ValueError, TypeError, UnicodeDecodeError) as err:
             raise self.fail(name, f"unreadable ({err.__class__.__name__}: {err})") from None
         data = np.asarray(data)
         if kind == "U":
-            if data.dtype.kind not in "OU":
-                raise self.fail(name, f"expected text, found {data.dtype}")
             data = data.astype(str)
-        elif kind == "i":
-            if data.dtype.kind not in "iu":
-                raise self.fail(name, f"expected integers, found {data.dtype}")
-        elif data.dtype.kind not in "fiu":
-            raise self.fail(name, f"expected numbers, found {data.dtype}")
-        if shape is not None:
-            if data.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, data.shape)):
-                want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
-                raise self.fail(name, f"shape {data.shape}, expected {want}")
         if finite and kind == "f" and not np.all(np.isfinite(data)):
             raise self.fail(name, "contains NaN or infinite values")
         data.setflags(write=False)
         return data
 
-    def attr(self, obj: str, key: str):
-        node = self.f[obj] if obj != "/" else self.f
+    def attr_or(self, obj: str, key: str, kind: type, default):
+        """An optional attribute: ``default`` when it is absent."""
+        node = self.node(obj) if obj != "/" else self.f
+        return self.attr(obj, key, kind) if key in node.attrs else default
+
+    def attr(self, obj: str, key: str, kind: type = str):
+        """An attribute as a scalar of ``kind`` (str, int, float or bool)."""
+        node = self.node(obj) if obj != "/" else self.f
+        where = f"{obj}@{key}" if obj != "/" else f"@{key}"
+        self.current = where
         if key not in node.attrs:
-            raise self.fail(f"{obj}@{key}" if obj != "/" else f"@{key}", "missing attribute")
-        value = node.attrs[key]
-        return value.decode() if isinstance(value, bytes) else value
+            raise self.fail(where, "missing attribute")
+        try:
+            value = node.attrs[key]
+        except (OSError, TypeError, ValueError) as err:
+            raise self.fail(where, f"unreadable ({err.__class__.__name__})") from None
+        if isinstance(value, np.ndarray):
+            if value.size != 1:
+                raise self.fail(where, f"expected one value, found an array of shape {value.shape}")
+            value = value.reshape(()).item()
+        if isinstance(value, np.generic):
+            value = value.item()
+        if isinstance(value, bytes):
+            try:
+                value = value.decode()
+            except UnicodeDecodeError:
+                raise self.fail(where, "not UTF-8 text") from None
+        try:
+            if kind is str:
+                if not isinstance(value, str):
+                    raise TypeError
+                return value
+            if kind is bool:
+                if not isinstance(value, (bool, int)):
+                    raise TypeError
+                return bool(value)
+            if isinstance(value, (str, bool)) or not isinstance(value, (int, float)):
+                raise TypeError
+            out = kind(value)
+            if kind is float and not np.isfinite(out):
+                raise TypeError
+            return out
+        except (TypeError, ValueError, OverflowError):
+            raise self.fail(where, f"expected {kind.__name__}, found {value!r:.60}") from None
+
+
+#: how many times its stored bytes a dataset may expand to when read (gzip cannot exceed ~1032)
+MAX_EXPANSION = 1100
+
+#: what damaged HDF5 content raises inside h5py and numpy; read_body turns each into FormatError
+_FILE_FAULTS = (KeyError, ValueError, TypeError, OSError, IndexError, RuntimeError, OverflowError,
+                AttributeError, RecursionError, np.linalg.LinAlgError)
 
 
 def _major(version: str) -> int:
@@ -303,32 +408,39 @@ def _major(version: str) -> int:
 def read_body(path: str | Path) -> FlexibleBody:
     """Read and validate a flexible-body file; any fault raises one :class:`FormatError`."""
     path = str(path)
-    if not Path(path).exists():
+    if not Path(path).is_file():
         raise FormatError("no such file", path)
     try:
         f = h5py.File(path, "r")
-    except OSError as err:
-        raise FormatError(f"not a readable HDF5 file ({err.__class__.__name__})", path) from None
+    except (OSError, ValueError) as err:
+        # h5py: "Unable to synchronously open file (truncated file: eof = ..., ...)"; keep the reason
+        reason = str(err).partition("(")[2].rstrip(")") or err.__class__.__name__
+        raise FormatError(f"not a readable HDF5 file ({reason[:160]})", path) from None
     with f:
         r = _Reader(f, path)
-        if f.attrs.get("format") != FORMAT:
-            raise FormatError(f"not a wheelflex flexible-body file (format is {f.attrs.get('format')!r})", path, "@format")
-        version = str(r.attr("/", "version"))
         try:
-            major = _major(version)
-        except ValueError:
-            raise FormatError(f"unreadable version {version!r}", path, "@version") from None
-        if major > _major(VERSION):
-            raise FormatError(f"version {version} is newer than this reader ({VERSION}); update wheelflex",
-                              path, "@version")
-        if major < _major(VERSION):
-            raise FormatError(f"version {version} is older than this reader supports ({VERSION})", path, "@version")
-        try:
+            fmt = r.attr("/", "format") if "format" in f.attrs else None
+            if fmt != FORMAT:
+                found = "no format attribute" if fmt is None else f"format is {fmt!r:.60}"
+                raise FormatError(f"not a wheelflex flexible-body file ({found})", path, "@format")
+            version = r.attr("/", "version")
+            r.check_links()
+            try:
+                major = _major(version)
+            except ValueError:
+                raise FormatError(f"unreadable version {version!r}", path, "@version") from None
+            if major > _major(VERSION):
+                raise FormatError(f"version {version} is newer than this reader ({VERSION}); update wheelflex",
+                                  path, "@version")
+            if major < _major(VERSION):
+                raise FormatError(f"version {version} is older than this reader supports ({VERSION})", path,
+                                  "@version")
             return _read(r, f, path, version)
         except FormatError:
             raise
-        except (KeyError, ValueError, TypeError, OSError) as err:
-            raise FormatError(f"inconsistent file ({err.__class__.__name__}: {err})", path) from None
+        except _FILE_FAULTS as err:
+            raise FormatError(f"inconsistent file ({err.__class__.__name__}: {str(err)[:200]})", path,
+                              r.current) from None
 
 
 def _read_csr(r: _Reader, name: str, n: int):
@@ -354,7 +466,7 @@ def _minor(version: str) -> int:
 def _read(r: _Reader, f: h5py.File, path: str, version: str) -> FlexibleBody:
     eig = r.get("modes/eigenvalues", (None,))
     m = eig.size
-    n_rigid = int(r.attr("modes", "n_rigid"))
+    n_rigid = r.attr("modes", "n_rigid", int)
     if not 0 <= n_rigid <= m:
         raise r.fail("modes@n_rigid", f"{n_rigid} rigid vectors of {m}")
     me = m - n_rigid
@@ -378,24 +490,24 @@ def _read(r: _Reader, f: h5py.File, path: str, version: str) -> FlexibleBody:
     if not np.allclose(inertia, inertia.T) or np.any(np.linalg.eigvalsh(inertia) <= 0):
         raise r.fail("inertia/inertia_cm", "not a symmetric positive definite tensor")
     interfaces = []
-    for name in f["interfaces"]:
+    for name in r.members("interfaces"):
         p = f"interfaces/{name}"
-        kind = str(r.attr(p, "kind"))
+        kind = r.attr(p, "kind")
         nodes = r.get(p + "/nodes", (None,), "i")
         n_dofs = 3 * nodes.size if kind == "nodes" else 6
-        interfaces.append(InterfaceRecord(name, kind, str(r.attr(p, "group")), r.get(p + "/point", (3,)), nodes,
+        interfaces.append(InterfaceRecord(name, kind, r.attr(p, "group"), r.get(p + "/point", (3,)), nodes,
                                           r.get(p + "/weights", (nodes.size,)), r.get(p + "/shapes", (n_dofs, m))))
     rings = []
-    for name in f["rings"]:
+    for name in r.members("rings"):
         p = f"rings/{name}"
         nodes = r.get(p + "/nodes", (None,), "i")
         k = nodes.size
-        rings.append(RingRecord(name, nodes, r.get(p + "/theta", (k,)), float(r.attr(p, "radius")),
-                                float(r.attr(p, "y")), r.get(p + "/arc", (k,)), r.get(p + "/shapes", (3 * k, m))))
+        rings.append(RingRecord(name, nodes, r.get(p + "/theta", (k,)), r.attr(p, "radius", float),
+                                r.attr(p, "y", float), r.get(p + "/arc", (k,)), r.get(p + "/shapes", (3 * k, m))))
     s_nodes = r.get("stress/nodes", (None,), "i")
     ks = s_nodes.size
     rotating = None
-    if "rotating" in f:
+    if r.has("rotating"):
         rotating = MappingProxyType({
             "gyroscopic": r.get("rotating/gyroscopic", (me, me)), "softening": r.get("rotating/softening", (me, me)),
             "centrifugal_load": r.get("rotating/centrifugal_load", (me,)),
@@ -406,32 +518,32 @@ def _read(r: _Reader, f: h5py.File, path: str, version: str) -> FlexibleBody:
         if not np.allclose(G, -G.T, atol=1e-12 * max(np.abs(G).max(), 1e-300)):
             raise r.fail("rotating/gyroscopic", "not skew-symmetric")
     check = None
-    if "check" in f:
-        n = f["check/fe_hz"].shape[0] if "fe_hz" in f["check"] else 0
+    if r.has("check"):
+        n = r.get("check/fe_hz", (None,)).size
         check = MappingProxyType({key: r.get(f"check/{key}", (n,)) for key in ("fe_hz", "reduced_hz", "error_pct", "mac")}
                                  | {"label": tuple(r.get("check/label", (n,), "U").tolist()),
-                                    "threshold_pct": float(r.attr("check", "threshold_pct")),
-                                    "max_error_pct": float(r.attr("check", "max_error_pct")),
-                                    "pass": bool(r.attr("check", "pass"))})
+                                    "threshold_pct": r.attr("check", "threshold_pct", float),
+                                    "max_error_pct": r.attr("check", "max_error_pct", float),
+                                    "pass": r.attr("check", "pass", bool)})
     names = r.get("static/name", (None,), "U")
     static = tuple(zip(names.tolist(), r.get("static/full", (names.size,)).tolist(),
                        r.get("static/reduced", (names.size,)).tolist()))
     flexibility = None
-    if "three_body" in f:
-        flexibility = MappingProxyType({k: r.get(f"three_body/{k}") for k in f["three_body"]})
+    if r.has("three_body"):
+        flexibility = MappingProxyType({k: r.get(f"three_body/{k}") for k in r.members("three_body")})
     sn = r.get("surface/nodes", (None,), "i")
     tri = r.get("surface/triangles", (None, 3), "i")
     if tri.size and (tri.min() < 0 or tri.max() >= sn.size):
         raise r.fail("surface/triangles", f"indices outside 0..{sn.size - 1}")
     invariants = None
-    if "invariants" in f:
+    if r.has("invariants"):
         shapes = {"ct": (3, me), "cr": (3, me), "s": (me, 3, 3), "inertia_first_order": (me, 3, 3),
                   "gr": (me, 3, 3), "ge": (me, me, 3), "oe": (me, 6), "shape_shape": (me, me, 3, 3)}
         if _minor(version) < 1:  # 1.0 files have no second-order term
             del shapes["shape_shape"]
         invariants = MappingProxyType({k: r.get(f"invariants/{k}", shape) for k, shape in shapes.items()})
     full_field = None
-    if "full_field" in f:
+    if r.has("full_field"):
         nf = r.get("full_field/nodes", (None,), "i")
         cells = r.get("full_field/cells", (None, None), "i")
         if cells.shape[1] not in (4, 10):
@@ -444,24 +556,24 @@ def _read(r: _Reader, f: h5py.File, path: str, version: str) -> FlexibleBody:
             "stress_modes": r.get("full_field/stress_modes", (nf.size, 6, m)),
         }
         for name, n in (("scalar_mass", nf.size), ("stiffness", 3 * nf.size)):
-            if f"full_field/{name}" in f:
+            if r.has(f"full_field/{name}"):
                 full_field[name] = _read_csr(r, f"full_field/{name}", n)
         full_field = MappingProxyType(full_field)
-    loads = tuple(r.get("tread_load_patterns", (None,), "U").tolist()) if "tread_load_patterns" in f else ()
-    prov = f["provenance"].attrs
+    loads = tuple(r.get("tread_load_patterns", (None,), "U").tolist()) if r.has("tread_load_patterns") else ()
     provenance = MappingProxyType({
-        "tool": str(f.attrs.get("tool", "")), "parameters": json.loads(prov.get("parameters", "{}")),
-        "input_files": json.loads(prov.get("input_files", "{}")),
-        "dropped_dependent_vectors": int(prov.get("dropped_dependent_vectors", 0)),
-        "dependence_tolerance": float(prov.get("dependence_tolerance", 0.0)),
+        "tool": r.attr_or("/", "tool", str, ""),
+        "parameters": json.loads(r.attr_or("provenance", "parameters", str, "{}")),
+        "input_files": json.loads(r.attr_or("provenance", "input_files", str, "{}")),
+        "dropped_dependent_vectors": r.attr_or("provenance", "dropped_dependent_vectors", int, 0),
+        "dependence_tolerance": r.attr_or("provenance", "dependence_tolerance", float, 0.0),
     })
     return FlexibleBody(
-        path=path, version=version, source=str(r.attr("/", "source")), method=str(r.attr("/", "method")),
-        n_dofs=int(r.attr("/", "n_dofs_full")), mass=mass, centre_of_mass=r.get("inertia/centre_of_mass", (3,)),
+        path=path, version=version, source=r.attr("/", "source"), method=r.attr("/", "method"),
+        n_dofs=r.attr("/", "n_dofs_full", int), mass=mass, centre_of_mass=r.get("inertia/centre_of_mass", (3,)),
         inertia=inertia, eigenvalues=eig, n_rigid=n_rigid, labels=labels, modal_mass=Mm, modal_stiffness=Km,
         modal_damping=Dm, interfaces=tuple(interfaces), rings=tuple(rings), stress_nodes=s_nodes,
         stress_coordinates=r.get("stress/coordinates", (ks, 3)), stress_modes=r.get("stress/modes", (ks, 6, m)),
-        centrifugal_stress=r.get("stress/centrifugal_per_omega2", (ks, 6)) if "stress/centrifugal_per_omega2" in f else None,
+        centrifugal_stress=r.get("stress/centrifugal_per_omega2", (ks, 6)) if r.has("stress/centrifugal_per_omega2") else None,
         rotating=rotating, check=check, static=static, flexibility=flexibility, surface_nodes=sn,
         surface_coordinates=r.get("surface/coordinates", (sn.size, 3)), surface_triangles=tri,
         surface_shapes=r.get("surface/shapes", (3 * sn.size, m)), load_labels=loads, provenance=provenance,

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -112,6 +113,31 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
     model = BodyModel(frame, elements, masses)
     radius = float(np.mean([r.radius for r in body.rings]))
     return WheelsetModel(model, tuple(contacts), tuple(suspension), tuple(r.name for r in body.rings), tuple(journals), radius)
+
+
+#: steps per period of the wheel-on-rail contact resonance at least: fewer cannot follow the
+#: impact of a flat or the P2 force (generalized-alpha would damp it away, not blow up)
+STEPS_PER_CONTACT_PERIOD = 10
+
+
+def contact_frequency(wm: WheelsetModel, scenario: Scenario) -> float:
+    """Frequency (Hz) of a wheel (half the wheelset's mass) on its linearised Hertz spring at the
+    static wheel load, against the co-running rail mass where there is one, else a rigid rail."""
+    load = 0.5 * scenario.axle_load
+    wheel = 0.5 * wm.model.frame.body.mass
+    rail = scenario.track_parameters.rail_mass if scenario.track == "co-running" else math.inf
+    stiffness = max(1.5 * c.c_h ** (2.0 / 3.0) * load ** (1.0 / 3.0) for c in wm.contacts)
+    return math.sqrt(stiffness * (1.0 / wheel + 1.0 / rail)) / (2 * math.pi)
+
+
+def check_step(wm: WheelsetModel, scenario: Scenario) -> None:
+    """InputError when the scenario's (largest) step cannot resolve the contact resonance."""
+    f = contact_frequency(wm, scenario)
+    largest = 1.0 / (STEPS_PER_CONTACT_PERIOD * f)
+    if scenario.step > largest * (1 + 1e-9):
+        raise InputError(f"{scenario.step:g} s is too large for the contact stiffness: the wheel on its Hertz "
+                         f"spring rings at {f:.0f} Hz, which needs steps of at most {largest:.2g} s "
+                         f"({STEPS_PER_CONTACT_PERIOD} per period)", scenario.source, "run.step")
 
 
 def static_equilibrium(wm: WheelsetModel, speed: float = 0.0, turned: float = 0.0, tol: float = 1e-10,
@@ -306,6 +332,7 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
     """Run a scenario. Returns a summary (peak and static contact forces per wheel, steps,
     Newton iterations) and, with ``output``, writes the results file."""
     wm = build_model(body, scenario)
+    check_step(wm, scenario)
     wm, state = steady_rolling(wm, scenario.speed)
     for c in wm.contacts:  # the static readings
         c.evaluate(wm.model, 0.0, state)

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from fe.materials import STEEL, Material
-from fe.mesh import Mesh
+from fe.mesh import Mesh, check_extent
 from fe.progress import step
 from wheelflex.errors import InputError
 
@@ -152,6 +152,9 @@ def mesh_cad(
                 _import_occ(gmsh, source)
             else:
                 _import_surface(gmsh, source)
+        # before meshing: a wheelset in millimetres read as metres would be meshed 1e9 times over
+        box = np.reshape(gmsh.model.getBoundingBox(-1, -1), (2, 3))
+        check_extent(box, source, "geometry")
         names = _name_volumes(gmsh, cmap)
         for name, tag in names.items():
             gmsh.model.addPhysicalGroup(3, [tag], name=name)

@@ -130,7 +130,13 @@ def mesh_volumes(
     opt("Mesh.Optimize", 1)
     opt("Mesh.ElementOrder", 1)
     if size_at is not None:
-        gmsh.model.mesh.setSizeCallback(lambda dim, tag, x, y, z, lc: min(lc, size_at(x, y, z)))
+        def size_callback(dim: int, tag: int, x: float, y: float, z: float, lc: float) -> float:
+            try:
+                return min(lc, size_at(x, y, z))
+            except KeyboardInterrupt:  # ctypes would print and drop it; the stop is kept and acted on
+                return lc              # when this gmsh step ends (wheelflex.errors.PENDING_SIGNALS)
+
+        gmsh.model.mesh.setSizeCallback(size_callback)
     gmsh.model.mesh.generate(1)
     if after_curves is not None:
         after_curves()

@@ -20,10 +20,25 @@ def gmsh_session(name: str, verbose: bool = False) -> Iterator[object]:
     """An initialised gmsh with one model, finalised afterwards (gmsh is a process-wide singleton)."""
     import gmsh
 
+    import signal
+    import threading
+
+    # gmsh.initialize installs its own C handlers for SIGINT and SIGTERM, which end the process
+    # on the spot and leave temporary outputs behind; wheelflex's handlers (wheelflex.cli) are
+    # put back, so a stop unwinds once the current gmsh call returns
+    main = threading.current_thread() is threading.main_thread()
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
     gmsh.initialize(readConfigFiles=False, interruptible=False)
+    for s, handler in handlers.items():
+        if handler is not None:
+            signal.signal(s, handler)
     try:
         gmsh.option.setNumber("General.Terminal", 1 if verbose else 0)
         gmsh.option.setNumber("General.NumThreads", 1)
+        # OCC's own unit is the millimetre: STEP and IGES files are read into metres (whatever
+        # unit they declare) and written as millimetres with their unit said, so that a CAD file
+        # from elsewhere and our --step export both carry true sizes
+        gmsh.option.setString("Geometry.OCCTargetUnit", "M")
         gmsh.model.add(name)
         yield gmsh
     finally:

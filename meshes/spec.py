@@ -22,6 +22,13 @@ SPEC_DIR = Path(__file__).with_name("specs")
 AXLE_SECTION_NAMES = ("journal", "dust_guard", "wheel_seat", "body", "disc_seat", "gear_seat", "collar")
 
 
+#: gauge (m): 600 mm narrow gauge to 1676 mm Indian broad gauge, with room either side; a spec
+#: written in millimetres fails these by a factor 1000
+PLAUSIBLE_GAUGE = (0.5, 1.8)
+#: wheel diameter (m): tram and low-floor wheels to 1250 mm locomotive wheels, with room either side
+PLAUSIBLE_WHEEL_DIAMETER = (0.25, 1.6)
+
+
 @dataclass(frozen=True)
 class AxleSection:
     """A cylindrical length of the axle; ``transition`` (m) tapers into it from the previous one."""
@@ -140,7 +147,10 @@ class TableReader:
         self.used.add(key)
         if key not in self.table:
             if default is ...:
-                raise self.fail(key, "missing")
+                import difflib
+
+                close = difflib.get_close_matches(key, [k for k in self.table if k not in self.used], n=1)
+                raise self.fail(key, f"missing (the table has {close[0]!r}: a misspelling?)" if close else "missing")
             return default
         return self.table[key]
 
@@ -238,6 +248,9 @@ def parse_spec(data: dict, source: str, base: Path | None = None) -> WheelsetSpe
 
     track = top.sub("track")
     gauge = track.number("gauge")
+    if not PLAUSIBLE_GAUGE[0] <= gauge <= PLAUSIBLE_GAUGE[1]:
+        raise track.fail("gauge", f"{gauge:g} m is not a railway gauge ({PLAUSIBLE_GAUGE[0]:g}..{PLAUSIBLE_GAUGE[1]:g} m); "
+                                  "spec lengths are in metres")
     contact_offset = track.number("contact_offset", 0.0325)
     track.done()
 
@@ -291,6 +304,9 @@ def parse_spec(data: dict, source: str, base: Path | None = None) -> WheelsetSpe
     )
     web.done()
     wh.done()
+    if not PLAUSIBLE_WHEEL_DIAMETER[0] <= wheel.diameter <= PLAUSIBLE_WHEEL_DIAMETER[1]:
+        raise wh.fail("diameter", f"{wheel.diameter:g} m is not a railway wheel ({PLAUSIBLE_WHEEL_DIAMETER[0]:g}.."
+                                  f"{PLAUSIBLE_WHEEL_DIAMETER[1]:g} m); spec lengths are in metres")
     if wheel.rolling_circle >= wheel.rim_width:
         raise InputError("the rolling circle must lie on the rim (< rim_width)", source, "wheel.rolling_circle")
     if wheel.rim_thickness >= wheel.diameter / 2 - wheel.hub_diameter / 2:

@@ -268,8 +268,9 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
             raise InputError(f"node {itf.nodes[-1]} is not in the mesh ({n_nodes} nodes)", "interface", itf.name)
         taken = owner[itf.nodes] >= 0
         if np.any(taken):
-            other = interfaces[int(owner[itf.nodes][taken][0])].name
-            raise InputError(f"shares nodes with interface {other}", "interface", itf.name)
+            other = interfaces[int(owner[itf.nodes][taken][0])]
+            raise InputError(f"shares {int(taken.sum())} nodes with interface {other.name!r} (groups {other.group or 'nodes'} "
+                             f"and {itf.group or 'nodes'}); interfaces may not overlap", "--interface", itf.name)
         owner[itf.nodes] = k
     # which full DOFs stay independent: all but RBE2 slaves and the six dependent DOFs of each RBE3
     independent = np.ones(3 * n_nodes, dtype=bool)

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Sequence
+from contextlib import contextmanager
+from typing import Iterator, Sequence
 
 from . import __version__
-from .errors import InputError, SolverError
+from .errors import PENDING_SIGNALS, InputError, Interrupted, SolverError, raise_if_interrupted
 
 
 def _add_modes(sub: argparse._SubParsersAction) -> None:
@@ -40,6 +41,8 @@ def _add_modes(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--size", type=float, help="element size when meshing here, m (cylinder 0.04, wheelsets: the spec's)")
     p.add_argument("--solver", choices=("pardiso", "superlu"), help="sparse direct solver (default: fastest available)")
+    p.add_argument("--max-subspace", type=int, metavar="N",
+                   help="largest Lanczos subspace, vectors (bounds memory: DOFs x N doubles; default max(8 n, 200))")
     p.add_argument("--json", metavar="OUT", help="write frequencies and mass as JSON")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display (default when stderr is not a terminal)")
     p.add_argument("--progress", action="store_true", help="show progress even when stderr is not a terminal")
@@ -102,6 +105,15 @@ def source_mesh(args: argparse.Namespace, show: bool, command: str):
     return None, None
 
 
+@contextmanager
+def about_model(source: str) -> Iterator[None]:
+    """Name the model's file in a solver failure (a solver sees matrices, not files)."""
+    try:
+        yield
+    except SolverError as err:
+        raise SolverError(f"{source}: {err}") from None
+
+
 def _run_modes(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -135,10 +147,13 @@ def _run_modes(args: argparse.Namespace) -> int:
         fem = assemble(mesh, materials, progress=show)
         props = mass_properties(mesh, materials)
     solver = args.solver or default_solver()
-    with step(f"eigen solve, {args.n_modes} modes ({solver})", show):
+    if args.max_subspace is not None and args.max_subspace < args.n_modes:
+        raise InputError(f"must be at least the {args.n_modes} modes asked for, got {args.max_subspace}", "--max-subspace")
+    with step(f"eigen solve, {args.n_modes} modes ({solver})", show), about_model(mesh.source):
         if constraints is None:
             rigid = rigid_body_modes(mesh.nodes, props.centre_of_mass)
-            modes = free_modes(fem.K, fem.M, args.n_modes, solver=solver, progress=show, rigid_modes=rigid)
+            modes = free_modes(fem.K, fem.M, args.n_modes, solver=solver, progress=show, rigid_modes=rigid,
+                               max_subspace=args.max_subspace)
         else:
             modes = constrained_modes(fem.K, fem.M, args.n_modes, constraints, solver=solver, progress=show)
 
@@ -165,8 +180,15 @@ def _run_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (argparse prints the usage first), exit status 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="wheelflex", description="Railway wheelset to validated flexible body.")
+    parser = _Parser(prog="wheelflex", description="Railway wheelset to validated flexible body.")
     parser.add_argument("--version", action="version", version=f"wheelflex {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_modes(sub)
@@ -194,17 +216,47 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _raise_interrupted(signum: int, frame) -> None:
+    PENDING_SIGNALS.append(signum)
+    raise Interrupted(signum)
+
+
+@contextmanager
+def _signals_as_exceptions() -> Iterator[None]:
+    """SIGINT and SIGTERM become :class:`Interrupted` while a command runs, so that a stopped run
+    unwinds like a failed one: temporary files are removed and earlier outputs stay as they were
+    (by default SIGTERM would end the process on the spot and leave its temporary files)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    PENDING_SIGNALS.clear()
+    previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+        raise_if_interrupted()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        PENDING_SIGNALS.clear()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.run(args)
+        with _signals_as_exceptions():
+            return args.run(args)
     except (InputError, SolverError) as err:
         print(f"wheelflex: error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("wheelflex: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", 2)
+        print(f"wheelflex: interrupted ({getattr(exc, 'args', ('SIGINT',))[0] or 'SIGINT'}); "
+              "earlier outputs are untouched", file=sys.stderr)
+        return 128 + signum
     except BrokenPipeError:  # output piped into head or less, which stopped reading
         import os
 

@@ -35,3 +35,27 @@ class SolverError(RuntimeError):
 
 class FormatError(InputError):
     """A flexible-body file that is not what its format says: ``FILE: DATASET: problem``."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM, raised where Python next runs so that every ``finally`` and every
+    temporary output is cleaned up (see :func:`wheelflex.cli.main`)."""
+
+    def __init__(self, signum: int) -> None:
+        import signal
+
+        self.signum = signum
+        super().__init__(signal.Signals(signum).name)
+
+
+#: signals received while a command runs (:func:`wheelflex.cli.main` installs the handler). A
+#: handler's exception is lost where it fires inside a C callback (gmsh's mesh-size callback runs
+#: through ctypes, which prints and drops it), so the signal is also kept here and checked where
+#: a step ends and before any output is renamed into place.
+PENDING_SIGNALS: list[int] = []
+
+
+def raise_if_interrupted() -> None:
+    """Raise :class:`Interrupted` if a stop signal arrived and has not been acted on."""
+    if PENDING_SIGNALS:
+        raise Interrupted(PENDING_SIGNALS[-1])

@@ -8,6 +8,8 @@ import tempfile
 from contextlib import contextmanager
 from typing import Any, Iterator
 
+from .errors import raise_if_interrupted
+
 
 @contextmanager
 def atomic_path(target: str | os.PathLike[str]) -> Iterator[str]:
@@ -23,6 +25,7 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[str]:
     os.close(fd)
     try:
         yield tmp
+        raise_if_interrupted()  # a stop signal whose exception was lost in a C callback
         if os.path.exists(tmp):  # mkstemp makes it 0600; give it the permissions a new file gets
             umask = os.umask(0)
             os.umask(umask)

@@ -79,6 +79,7 @@ def add_mbs_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, metavar="RESULT.h5", help="results file")
     p.add_argument("--json", metavar="OUT", help="write the run's summary (static and peak contact forces) as JSON")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--progress", action="store_true", help="show progress even when stderr is not a terminal")
     p.set_defaults(run=_run_simulate)
 
     p = sub.add_parser(
@@ -138,14 +139,16 @@ def _run_simulate(args: argparse.Namespace) -> int:
     body = load_body(args.body, scenario.modes)
     if os.path.abspath(args.output) in (os.path.abspath(args.body), os.path.abspath(args.scenario)):
         raise InputError("would overwrite an input file", args.output, "-o")
-    progress = StepProgress("time integration", not args.quiet and sys.stderr.isatty(), scenario.n_steps)
+    show = (args.progress or sys.stderr.isatty()) and not args.quiet
+    progress = StepProgress("time integration", show, scenario.n_steps)
     try:
         summary = simulate(body, scenario, args.output, progress)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         progress.close()
-        print(f"wheelflex: stopped; the samples computed so far are in {args.output}.partial (marked incomplete)",
-              file=sys.stderr)
-        return 130
+        kept = (f"; the samples computed so far are in {args.output}.partial (marked incomplete)"
+                if os.path.exists(args.output + ".partial") else "")
+        print(f"wheelflex: stopped ({exc.args[0] if exc.args else 'SIGINT'}){kept}", file=sys.stderr)
+        return 128 + getattr(exc, "signum", 2)
     progress.close()
     print(f"body      {args.body}: {body.n_modes} elastic vectors, {body.mass:.6g} kg")
     print(f"scenario  {args.scenario}: {scenario.speed * 3.6:g} km/h, {scenario.duration:g} s at h = {scenario.step:g} s, "

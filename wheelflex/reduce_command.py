@@ -138,7 +138,10 @@ def run_reduce(args: argparse.Namespace) -> int:
     materials = _materials(args.material, mesh.block_names, known)
     with step(f"assembling {mesh.n_dofs} DOFs", show):
         fem = assemble(mesh, materials, progress=show)
-    body = reduce_model(fem, materials, options, progress=show)
+    from .cli import about_model
+
+    with about_model(mesh.source):
+        body = reduce_model(fem, materials, options, progress=show)
     from formats.body_file import write_body
 
     write_body(body, args.output, mesh.nodes, input_files=_hashes(args))

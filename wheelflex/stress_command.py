@@ -42,7 +42,10 @@ def read_run(result: str) -> dict:
             if f.attrs.get("format") != "wheelflex-result":
                 raise InputError("not a wheelflex results file", result, "format")
             if not f.attrs.get("complete", False):
-                raise InputError("the run is incomplete", result, "complete")
+                stopped = f.attrs.get("stopped", "")
+                why = f" (stopped by {stopped})" if stopped else ""
+                raise InputError(f"the run did not reach its end{why}; run it again to recover its stresses", result,
+                                 "complete")
             scenario = json.loads(f.attrs["scenario"])
             if "q" not in f:
                 raise InputError("a rigid run has no elastic coordinates to recover stresses from", result, "q")

@@ -238,7 +238,8 @@ def block_lanczos(
         done = int(np.sum(ok))
         raise SolverError(
             f"block Lanczos did not converge: {done} of {n_wanted} eigenpairs within the Krylov "
-            f"dimension {dim} (largest relative residual {np.max(resid / np.abs(theta)):.1e})"
+            f"dimension {dim} (largest relative residual {np.max(resid / np.abs(theta)):.1e}); "
+            "allow a larger subspace or ask for fewer modes"
         )
     vectors = tall_matmul(V[:, r:k], Y)  # Y's rows follow the Lanczos blocks, not the deflated vectors
     eigenvalues = sigma + 1.0 / theta

@@ -109,6 +109,7 @@ def fix_signs(shapes: np.ndarray) -> np.ndarray:
 def _shift_invert(
     K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, solver: str | None, progress: bool,
     method: str = "block", deflate: np.ndarray | None = None, timings: dict | None = None, factor=None,
+    max_subspace: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, str, int]:
     """The k eigenpairs nearest above ``sigma`` by shift-invert: 'block' Lanczos or 'arpack'.
 
@@ -129,7 +130,8 @@ def _shift_invert(
     try:
         if method == "block":
             vals, vecs, count = block_lanczos(
-                factor.solve, M, k, sigma, on_block=bar.update, deflate=deflate, timings=timings
+                factor.solve, M, k, sigma, on_block=bar.update, deflate=deflate, timings=timings,
+                max_dim=max_subspace,
             )
         else:
             vals, vecs, count = _arpack(K, M, k, sigma, factor, bar)
@@ -144,7 +146,7 @@ def _shift_invert(
 
 def _mixed_shift_invert(
     K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, progress: bool, deflate: np.ndarray, timings: dict,
-    zero_level: float, required: bool,
+    zero_level: float, required: bool, max_subspace: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, str, int, float] | None:
     """The k lowest eigenpairs outside ``deflate``: single-precision Lanczos, exact refinement.
 
@@ -167,7 +169,8 @@ def _mixed_shift_invert(
     bar = counter("eigen solves", "solve", progress)
     try:
         _, vecs, count = block_lanczos(factor.solve, M, k + guard, sigma, tol=MIXED_LANCZOS_TOL,
-                                       on_block=bar.update, deflate=deflate, timings=timings)
+                                       on_block=bar.update, deflate=deflate, timings=timings,
+                                       max_dim=max_subspace)
         vals, vecs, more = rayleigh_ritz_refinement(K, M, vecs, factor.solve, k, deflate, MIXED_REFINEMENT_TOL,
                                                     zero_level=zero_level, on_block=bar.update, timings=timings)
         timings["iteration"] = time.perf_counter() - t1
@@ -218,6 +221,7 @@ def free_modes(
     rigid_modes: np.ndarray | None = None,
     factor=None,
     precision: str = "auto",
+    max_subspace: int | None = None,
 ) -> Modes:
     """The lowest ``n_modes`` elastic modes of an unsupported body, and its rigid-body modes.
 
@@ -244,6 +248,10 @@ def free_modes(
     precision
         'mixed' (single-precision search, exact refinement; PARDISO, block method, rigid modes
         given, no ``factor``), 'double', or 'auto': mixed where it applies, else double.
+    max_subspace
+        Largest Lanczos subspace, vectors (block method; default max(8 k, 200) for k wanted
+        pairs): it bounds the memory (n x max_subspace doubles); too small a space is a
+        :class:`SolverError` naming the pairs that converged.
 
     Raises
     ------
@@ -276,12 +284,13 @@ def free_modes(
             if n_modes >= K.shape[0] - X.shape[1] - 1:
                 raise SolverError(f"{n_modes} modes requested but the model has only {K.shape[0]} free DOFs")
             result = _mixed_shift_invert(K, M, n_modes, shift, progress, X, timings, threshold,
-                                         required=precision == "mixed")
+                                         required=precision == "mixed", max_subspace=max_subspace)
         if result is not None:
             vals, vecs, name, count, shift = result
         else:
             vals, vecs, name, count = _shift_invert(
-                K, M, n_modes, shift, solver, progress, method, deflate=X, timings=timings, factor=factor
+                K, M, n_modes, shift, solver, progress, method, deflate=X, timings=timings, factor=factor,
+                max_subspace=max_subspace,
             )
         vals = np.concatenate([energy, vals])
         vecs = np.hstack([X, vecs])
@@ -289,7 +298,7 @@ def free_modes(
     else:
         k = n_modes + expected_rigid
         vals, vecs, name, count = _shift_invert(K, M, k, shift, solver, progress, method, timings=timings,
-                                                factor=factor)
+                                                factor=factor, max_subspace=max_subspace)
     rigid = np.abs(vals) < threshold
     n_rigid = int(rigid.sum())
     if n_rigid != expected_rigid:

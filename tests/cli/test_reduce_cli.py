@@ -76,7 +76,7 @@ def test_tread_harmonics_replace_the_ring_interfaces(coarse_spec, tmp_path, caps
 
 @pytest.mark.parametrize("args, message", [
     (["--interface", "x:nowhere:rbe3"], "no group named 'nowhere'"),
-    (["--interface", "j:journal_left:rbe3"], "interface: j: shares nodes with interface journal_left"),
+    (["--interface", "j:journal_left:rbe3"], "nodes with interface 'journal_left' (groups journal_left and journal_left); interfaces may not overlap"),
     (["--interface", "x:tread_left:rbe9"], "unknown kind 'rbe9'"),
     (["--modes", "0"], "--modes: must be at least 1"),
     (["--rayleigh", "1"], "--rayleigh: expected ALPHA,BETA"),

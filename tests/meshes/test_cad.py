@@ -45,6 +45,10 @@ def test_step_round_trip_keeps_mass_and_groups(trip):
 
 def cylinder_step(folder, radius=0.1, length=0.5, suffix="step"):
     path = os.path.join(folder, f"cyl.{suffix}")
+    # gmsh writes IGES numbers as they are, labelled millimetres (the STEP writer converts from
+    # the session's metres): draw the IGES cylinder in millimetres, as a CAD system would write it
+    scale = 1000.0 if suffix == "iges" else 1.0
+    radius, length = radius * scale, length * scale
     with gmsh_session("cyl") as gmsh:
         gmsh.model.occ.addCylinder(0, -length / 2, 0, 0, length, 0, radius)
         gmsh.model.occ.synchronize()

@@ -57,7 +57,7 @@ def test_overlapping_or_empty_interfaces_are_errors(cylinder_model):
     mesh = cylinder_model.mesh
     a = rigid_interface("a", mesh.node_groups["end_top"], mesh.nodes)
     b = rigid_interface("b", mesh.node_groups["mantle"], mesh.nodes)
-    with pytest.raises(InputError, match="interface: b: shares nodes with interface a"):
+    with pytest.raises(InputError, match="--interface: b: shares .* nodes with interface 'a'"):
         couple(cylinder_model.K, cylinder_model.M, mesh.nodes, [a, b])
     with pytest.raises(InputError, match="has no nodes"):
         rigid_interface("c", np.array([], dtype=int), mesh.nodes)
