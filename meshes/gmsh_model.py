@@ -16,6 +16,8 @@ import numpy as np
 
 from fe.mesh import Mesh, read_mesh
 from fe.progress import step
+
+from wheelflex.errors import signals_deferred
 from wheelflex.errors import InputError
 
 @contextmanager
@@ -130,19 +132,16 @@ def mesh_volumes(
     opt("Mesh.Optimize", 1)
     opt("Mesh.ElementOrder", 1)
     if size_at is not None:
-        def size_callback(dim: int, tag: int, x: float, y: float, z: float, lc: float) -> float:
-            try:
-                return min(lc, size_at(x, y, z))
-            except KeyboardInterrupt:  # ctypes would print and drop it; the stop is kept and acted on
-                return lc              # when this gmsh step ends (wheelflex.errors.PENDING_SIGNALS)
-
-        gmsh.model.mesh.setSizeCallback(size_callback)
-    gmsh.model.mesh.generate(1)
+        gmsh.model.mesh.setSizeCallback(lambda dim, tag, x, y, z, lc: min(lc, size_at(x, y, z)))
+    # gmsh calls back into Python (the size callback) through ctypes, which would drop a stop
+    # signal's exception: a stop during a gmsh call is acted on when the call returns
+    with signals_deferred():
+        gmsh.model.mesh.generate(1)
     if after_curves is not None:
         after_curves()
-    with step("meshing surfaces", progress):
+    with step("meshing surfaces", progress), signals_deferred():
         gmsh.model.mesh.generate(2)
-    with step("meshing volumes", progress):
+    with step("meshing volumes", progress), signals_deferred():
         gmsh.model.mesh.generate(3)
         # slivers (a near-zero volume under a fair shape) are harmless straight but invert once
         # curved onto the geometry: improve the linear mesh first
@@ -155,7 +154,8 @@ def mesh_volumes(
             # fails, aborts the process from C++; instead, the worst elements are made
             # straight-sided (mid-edge nodes back on the chords), which is always valid for a
             # valid linear tetrahedron and changes the geometry only by the chord height there.
-            gmsh.model.mesh.setOrder(2)
+            with signals_deferred():
+                gmsh.model.mesh.setOrder(2)
             straightened = straighten_bad_elements(gmsh, 2 * min_quality)
     report = quality_report(gmsh, order, volume_names)
     if order == 2:

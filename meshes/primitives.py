@@ -13,6 +13,7 @@ from contextlib import contextmanager
 from typing import Iterator
 
 from fe.mesh import Mesh, read_mesh
+from wheelflex.errors import signals_deferred
 
 
 @contextmanager
@@ -53,7 +54,8 @@ def _mesh_and_read(gmsh, size: float, order: int, source: str) -> Mesh:
     gmsh.option.setNumber("Mesh.ElementOrder", order)
     gmsh.option.setNumber("Mesh.SecondOrderLinear", 0)  # mid-edge nodes on the curved geometry
     gmsh.option.setNumber("Mesh.Algorithm3D", 1)
-    gmsh.model.mesh.generate(3)
+    with signals_deferred():
+        gmsh.model.mesh.generate(3)
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "mesh.msh")
         gmsh.write(path)

@@ -13,7 +13,7 @@ from contextlib import contextmanager
 from typing import Iterator, Sequence
 
 from . import __version__
-from .errors import PENDING_SIGNALS, InputError, Interrupted, SolverError, raise_if_interrupted
+from .errors import PENDING_SIGNALS, InputError, Interrupted, SolverError, raise_if_interrupted, signal_received
 
 
 def _add_modes(sub: argparse._SubParsersAction) -> None:
@@ -217,8 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _raise_interrupted(signum: int, frame) -> None:
-    PENDING_SIGNALS.append(signum)
-    raise Interrupted(signum)
+    signal_received(signum)
 
 
 @contextmanager
@@ -232,7 +231,6 @@ def _signals_as_exceptions() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    PENDING_SIGNALS.clear()
     previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
@@ -240,18 +238,25 @@ def _signals_as_exceptions() -> Iterator[None]:
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
-        PENDING_SIGNALS.clear()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    PENDING_SIGNALS.clear()
     try:
         with _signals_as_exceptions():
             return args.run(args)
     except (InputError, SolverError) as err:
         print(f"wheelflex: error: {err}", file=sys.stderr)
         return 2
+    except Exception:
+        if not PENDING_SIGNALS:
+            raise
+        # a library that turned the stop into its own error (gmsh: "wrong mesh element size")
+        exc = Interrupted(PENDING_SIGNALS[-1])
+        print(f"wheelflex: interrupted ({exc.args[0]}); earlier outputs are untouched", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt as exc:
         signum = getattr(exc, "signum", 2)
         print(f"wheelflex: interrupted ({getattr(exc, 'args', ('SIGINT',))[0] or 'SIGINT'}); "

@@ -7,6 +7,9 @@ and exits with status 2; anything else escaping is a bug.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+from typing import Iterator
+
 
 class InputError(ValueError):
     """Bad user input, reported as one line: ``SOURCE: FIELD: problem``.
@@ -53,6 +56,30 @@ class Interrupted(KeyboardInterrupt):
 #: through ctypes, which prints and drops it), so the signal is also kept here and checked where
 #: a step ends and before any output is renamed into place.
 PENDING_SIGNALS: list[int] = []
+
+
+#: depth of :func:`signals_deferred` blocks: the handler then only records the signal
+_DEFERRED = [0]
+
+
+def signal_received(signum: int) -> None:
+    """The SIGINT/SIGTERM handler's work: record the signal, raise unless deferred."""
+    PENDING_SIGNALS.append(signum)
+    if not _DEFERRED[0]:
+        raise Interrupted(signum)
+
+
+@contextmanager
+def signals_deferred() -> Iterator[None]:
+    """A stop signal arriving inside the block is recorded, and raised as :class:`Interrupted`
+    when the block ends: for C libraries that call back into Python through ctypes (gmsh's mesh
+    size callback), where an exception would be printed and dropped."""
+    _DEFERRED[0] += 1
+    try:
+        yield
+    finally:
+        _DEFERRED[0] -= 1
+    raise_if_interrupted()
 
 
 def raise_if_interrupted() -> None:

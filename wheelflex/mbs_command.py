@@ -144,6 +144,9 @@ def _run_simulate(args: argparse.Namespace) -> int:
     try:
         summary = simulate(body, scenario, args.output, progress)
     except KeyboardInterrupt as exc:
+        from .errors import PENDING_SIGNALS
+
+        PENDING_SIGNALS.clear()  # handled here
         progress.close()
         kept = (f"; the samples computed so far are in {args.output}.partial (marked incomplete)"
                 if os.path.exists(args.output + ".partial") else "")
