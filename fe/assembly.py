@@ -116,7 +116,8 @@ def element_scalar_mass(mesh: Mesh, elements: np.ndarray, rho: np.ndarray) -> np
     N = mesh.element.shape(rule.points)  # (q, n)
     n = N.shape[1]
     w = det * rule.weights * rho[:, None]  # (e, q)
-    return (w @ (N[:, :, None] * N[:, None, :]).reshape(len(N), n * n)).reshape(-1, n, n)
+    # einsum, not a BLAS product: BLAS kernels change their summation with the thread count
+    return np.einsum("eq,qk->ek", w, (N[:, :, None] * N[:, None, :]).reshape(len(N), n * n)).reshape(-1, n, n)
 
 
 def assemble_stiffness(

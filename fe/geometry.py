@@ -18,7 +18,7 @@ DEGENERATE_RATIO = 1e-8
 
 def jacobians(X: np.ndarray, dN: np.ndarray) -> np.ndarray:
     """Jacobians J[e, q, i, j] = d x_i / d xi_j for element coordinates X (e, n, 3), dN (q, n, 3)."""
-    return np.einsum("eni,qnj->eqij", X, dN, optimize=True)
+    return np.einsum("eni,qnj->eqij", X, dN)  # no BLAS: the same bits with any thread count
 
 
 def det_and_inverse(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -75,7 +75,7 @@ def element_geometry(
     _check_orientation(mesh, elements, X, det)
     q = len(points)
     dN = mesh.element.shape_grad(points)
-    grad = np.einsum("qnj,eqji->eqni", dN, inv[:, :q], optimize=True)
+    grad = np.einsum("qnj,eqji->eqni", dN, inv[:, :q])  # no BLAS, as above
     return det[:, :q], grad
 
 

@@ -80,6 +80,24 @@ def _right_multiply_in_place(X: np.ndarray, G: np.ndarray, rows: int = 65536) ->
     return X[:, :k]
 
 
+def canonical_signs(X: np.ndarray, rows: int = 65536) -> np.ndarray:
+    """Flip columns of X in place so that each column's largest-magnitude entry is positive (the
+    first such entry on a tie), the rule the body file documents; row blocks keep the memory to
+    one block of |X|."""
+    best = np.zeros(X.shape[1])
+    sign = np.ones(X.shape[1])
+    for start in range(0, X.shape[0], rows):
+        block = X[start:start + rows]
+        idx = np.argmax(np.abs(block), axis=0)
+        value = block[idx, np.arange(X.shape[1])]
+        larger = np.abs(value) > best
+        best[larger] = np.abs(value[larger])
+        sign[larger] = np.where(value[larger] < 0, -1.0, 1.0)
+    for start in range(0, X.shape[0], rows):
+        X[start:start + rows] *= sign
+    return X
+
+
 def orthogonalise(
     Phi: np.ndarray,
     K: sp.spmatrix,
@@ -123,4 +141,5 @@ def orthogonalise(
     if expected_rigid is not None and n_rigid != expected_rigid:
         raise SolverError(f"the reduced basis has {n_rigid} rigid-body modes instead of {expected_rigid}")
     vals[:n_rigid] = 0.0
+    canonical_signs(vectors)
     return ReducedBasis(vectors, vals, n_rigid, method, int((~keep).sum()), dependence_tolerance, retained_hz)

@@ -19,6 +19,8 @@ Without MKL (not x86_64), scipy's SuperLU with a symmetric ordering is used.
 
 from __future__ import annotations
 
+import os
+
 import ctypes
 import functools
 from typing import Protocol
@@ -102,7 +104,12 @@ class PardisoFactorization:
         self._pt = np.zeros(64, dtype=np.int64)
         self._iparm = np.zeros(64, dtype=np.int32)
         self._iparm[0] = 1  # use the values below, defaults elsewhere
-        self._iparm[1] = 3  # nested-dissection ordering (METIS, OpenMP-parallel)
+        # Nested-dissection ordering, sequential METIS, and conditional numerical reproducibility
+        # (iparm[33] > 0): the factor and every solve are then the same bits with 1 or 2 (or any)
+        # threads, which the parallel METIS ordering (iparm[1] = 3) rules out. Measured at 196 k
+        # DOF: factorisation 7.1 s against 6.7 s, 40 solves 1.43 s against 1.49 s.
+        self._iparm[1] = 2
+        self._iparm[33] = os.cpu_count() or 1
         self._iparm[9] = 8  # pivot perturbation 1e-8 (only used for indefinite matrices)
         self._iparm[17] = -1  # report the number of non-zeros in the factor
         self._iparm[27] = 0 if precision == "double" else 1

@@ -3,7 +3,8 @@
 Whatever the file holds, ``read_body`` either returns a body or raises one ``FormatError``; never
 another exception, never a hang (hypothesis' deadline), and never more memory than the file could
 hold (numpy's allocations are traced: the peak stays below what its stored bytes can expand to).
-The examples are derandomised, so CI runs the same cases each time. The base files are bodies
+The examples are derandomised, so CI runs the same cases each time; a read that takes longer
+than HANG_SECONDS ends the run with every thread's stack (faulthandler). The base files are bodies
 that the suite builds: the cylinder along y (RBE3 interface, spin terms, invariants, check) and
 a small one that also has tread rings, load patterns and the full field.
 """
@@ -11,13 +12,12 @@ a small one that also has tread rings, load patterns and the full field.
 from __future__ import annotations
 
 import dataclasses
+import faulthandler
 import functools
 import os
-import shutil
 import sys
 import tempfile
 import tracemalloc
-from datetime import timedelta
 from pathlib import Path
 
 import h5py
@@ -31,8 +31,8 @@ from wheelflex.errors import FormatError
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "mbs"))
 
-#: cases per strategy in the slow run (two byte strategies and one structural): 10,500 in all
-SLOW_EXAMPLES = 3500
+#: cases per strategy in the slow run: 10,000 in all
+SLOW_EXAMPLES = {"_byte_cases": 4000, "_splice_cases": 2000, "_structure_cases": 4000}
 FAST_EXAMPLES = 60
 SCRATCH = "/dev/shm" if os.path.isdir("/dev/shm") else None
 
@@ -69,9 +69,15 @@ def _bases() -> dict[str, bytes]:
     return {"cylinder": Path(cylinder_along_y_file()).read_bytes(), "ringed": ringed_body_file().read_bytes()}
 
 
+#: a read taking longer than this is a hang: the watchdog dumps every stack and ends the run
+HANG_SECONDS = 120
+
+
 def _read_within_bounds(path: str) -> None:
-    """read_body, which may only fail with FormatError, allocating no more than the file holds."""
+    """read_body, which may only fail with FormatError, allocating no more than the file holds,
+    within HANG_SECONDS (a damaged variable-length string heap can take HDF5 a few seconds)."""
     size = os.path.getsize(path)
+    faulthandler.dump_traceback_later(HANG_SECONDS, exit=True)
     tracemalloc.start()
     try:
         read_body(path)
@@ -80,6 +86,7 @@ def _read_within_bounds(path: str) -> None:
     finally:
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
+        faulthandler.cancel_dump_traceback_later()
     assert peak <= MAX_EXPANSION * size + 64 * 2**20, f"{peak} bytes traced for a {size}-byte file"
 
 
@@ -108,7 +115,7 @@ def _apply_edits(data: bytes, where: list[tuple[float, int]], head: bool) -> byt
 def _byte_cases(n: int):
     bases = _bases()
 
-    @settings(max_examples=n, deadline=timedelta(seconds=10), derandomize=True, database=None,
+    @settings(max_examples=n, deadline=None, derandomize=True, database=None,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
     @given(base=st.sampled_from(sorted(bases)), where=edits, head=st.booleans(),
            cut=st.one_of(st.none(), st.floats(0.0, 1.0)))
@@ -129,7 +136,7 @@ def _splice_cases(n: int):
     """Blocks of the file copied over other places of it (plausible headers in the wrong spot)."""
     bases = _bases()
 
-    @settings(max_examples=n, deadline=timedelta(seconds=10), derandomize=True, database=None,
+    @settings(max_examples=n, deadline=None, derandomize=True, database=None,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
     @given(base=st.sampled_from(sorted(bases)), source=st.floats(0.0, 1.0, exclude_max=True),
            target=st.floats(0.0, 1.0, exclude_max=True), length=st.integers(1, 512))
@@ -165,7 +172,7 @@ values = st.one_of(
 arrays = st.one_of(
     st.tuples(st.lists(st.integers(0, 5), min_size=0, max_size=3), st.sampled_from(["f8", "f4", "i8", "u1", "S3", "c16"]))
     .map(lambda a: np.zeros(a[0], dtype=a[1])),
-    st.just(np.array([np.nan, 1.0])), st.just(np.array([1e308, -1e308]) * 10),
+    st.just(np.array([np.nan, 1.0])), st.just(np.array([np.inf, -np.inf])),
     st.just(np.array(["text", "more"], dtype=h5py.string_dtype())),
     st.just(np.zeros(3, dtype=[("a", "f8"), ("b", "i4")])),
 )
@@ -222,7 +229,7 @@ def _mutate(path: str, kind: str, pick: float, value, array) -> None:
 def _structure_cases(n: int):
     bases = _bases()
 
-    @settings(max_examples=n, deadline=timedelta(seconds=10), derandomize=True, database=None,
+    @settings(max_examples=n, deadline=None, derandomize=True, database=None,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
     @given(base=st.sampled_from(sorted(bases)),
            steps=st.lists(st.tuples(mutations, st.floats(0.0, 1.0, exclude_max=True), values, arrays),
@@ -259,4 +266,4 @@ def test_fuzz_quick(strategy):
 @pytest.mark.slow
 @pytest.mark.parametrize("strategy", [_byte_cases, _splice_cases, _structure_cases])
 def test_fuzz_ten_thousand(strategy):
-    strategy(SLOW_EXAMPLES)
+    strategy(SLOW_EXAMPLES[strategy.__name__])

@@ -1,0 +1,89 @@
+"""Determinism: the same inputs give identical numeric datasets, bit for bit, in the body file
+(``wheelflex reduce``) and in the results file (``wheelflex simulate``), on repeated runs and with
+one or two threads (BLAS, MKL/PARDISO, OpenMP and numba all limited through their variables).
+Each run is a separate process, as a user would start it."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "mbs"))
+
+BAR = Path(__file__).resolve().parents[1] / "bad_inputs" / "files" / "bar.msh"
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+def _run(argv: list[str], folder: Path, threads: int) -> None:
+    env = dict(os.environ, **{v: str(threads) for v in THREAD_VARIABLES})
+    subprocess.run([sys.executable, "-m", "wheelflex.cli", *argv], cwd=folder, env=env, check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def _datasets(path: Path) -> dict[str, np.ndarray]:
+    out: dict[str, np.ndarray] = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[()]) if isinstance(obj, h5py.Dataset) else None)
+    return {k: np.asarray(v) for k, v in out.items() if np.asarray(v).dtype.kind in "fiuc"}
+
+
+def _assert_identical(a: Path, b: Path) -> int:
+    da, db = _datasets(a), _datasets(b)
+    assert da.keys() == db.keys()
+    differ = [k for k in da if da[k].shape != db[k].shape or da[k].tobytes() != db[k].tobytes()]
+    assert not differ, f"{b.name} differs from {a.name} in {differ}"
+    return len(da)
+
+
+def test_reduction_is_bit_identical_over_runs_and_threads(tmp_path):
+    shutil.copy(BAR, tmp_path / "bar.msh")
+    argv = ["reduce", "bar.msh", "--order", "2", "--no-default-interfaces", "--interface", "end:end_left:rbe3",
+            "--modes", "8", "-q"]
+    for name, threads in (("one.h5", 1), ("again.h5", 1), ("two.h5", 2)):
+        _run(argv + ["-o", name], tmp_path, threads)
+    n = _assert_identical(tmp_path / "one.h5", tmp_path / "again.h5")
+    assert _assert_identical(tmp_path / "one.h5", tmp_path / "two.h5") == n > 30
+
+
+def test_the_basis_follows_the_sign_rule():
+    """The orthogonalised basis (what every body file stores) has each vector's largest-magnitude
+    entry positive, and flipping the input vectors does not change it."""
+    from fe.assembly import assemble
+    from fe.mass_properties import mass_properties, rigid_body_modes
+    from fe.materials import STEEL
+    from fe.mesh import elevate_order, read_mesh
+    from reduction.basis import orthogonalise
+
+    mesh = elevate_order(read_mesh(BAR))
+    fem = assemble(mesh, STEEL)
+    rng = np.random.default_rng(7)
+    R = rigid_body_modes(mesh.nodes, mass_properties(mesh, STEEL).centre_of_mass)
+    Phi = np.hstack([R, rng.standard_normal((mesh.n_dofs, 10))])
+    first = orthogonalise(Phi, fem.K, fem.M, "test", expected_rigid=6).vectors
+    idx = np.argmax(np.abs(first), axis=0)
+    assert np.all(first[idx, np.arange(first.shape[1])] > 0)
+    flipped = orthogonalise(Phi * np.where(rng.random(16) < 0.5, -1.0, 1.0), fem.K, fem.M, "test", expected_rigid=6)
+    elastic = slice(6, None)  # the rigid split is the eigen solve's; the elastic vectors are unique
+    assert np.allclose(flipped.vectors[:, elastic], first[:, elastic], atol=1e-8 * np.abs(first).max())
+
+
+@pytest.mark.slow
+def test_simulation_is_bit_identical_over_runs_and_threads(tmp_path):
+    from spinning_bodies import wheelset_file
+
+    (tmp_path / "flat.toml").write_text(
+        "[run]\nduration = 0.01\nstep = 5e-5\noutput_every = 1\n[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n"
+        "[track]\nmodel = \"co-running\"\n[[defect]]\nwheel = \"tread_ring_right\"\ntype = \"flat\"\nlength = 0.04\n"
+        "centre_deg = 5\n")
+    body = str(wheelset_file())
+    for name, threads in (("one.h5", 1), ("again.h5", 1), ("two.h5", 2)):
+        _run(["simulate", body, "flat.toml", "-o", name, "-q"], tmp_path, threads)
+    n = _assert_identical(tmp_path / "one.h5", tmp_path / "again.h5")
+    assert _assert_identical(tmp_path / "one.h5", tmp_path / "two.h5") == n >= 10
