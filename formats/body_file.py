@@ -25,7 +25,19 @@ from wheelflex.io import atomic_path
 FORMAT = "wheelflex-flexible-body"
 VERSION = "1.1.0"  # 1.1: /invariants/shape_shape, /full_field
 STRESS_COMPONENTS = ("xx", "yy", "zz", "yz", "xz", "xy")
-_STR = h5py.string_dtype()
+
+
+def _text_type(encoded: np.ndarray) -> np.dtype:
+    """Fixed-length UTF-8 text: variable-length strings live in HDF5's global heap, where a
+    damaged file can send the HDF5 library into a loop that never returns (found by the fuzz
+    test); fixed-length text is read as plain bytes."""
+    return h5py.string_dtype("utf-8", max(1, int(encoded.dtype.itemsize)))
+
+
+def _set_text(obj, key: str, text: str) -> None:
+    """A text attribute, as fixed-length UTF-8 (see _text_type)."""
+    encoded = np.array(text.encode("utf-8"))
+    obj.attrs.create(key, data=encoded, dtype=_text_type(encoded))
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,7 +129,9 @@ def inertia_about_origin(mass: float, centre_of_mass: np.ndarray, inertia_cm: np
 def _put(group: h5py.Group, name: str, data, compress: bool = False) -> None:
     data = np.asarray(data)
     if data.dtype.kind == "U":
-        group.create_dataset(name, data=data.astype(object), dtype=_STR)
+        encoded = np.char.encode(data, "utf-8")
+        text = _text_type(encoded)
+        group.create_dataset(name, data=encoded.astype(text), dtype=text)
     elif compress and data.size > 4096:
         # shuffle + gzip, chunked by rows; no timestamps, so two writes give identical datasets
         group.create_dataset(name, data=data, compression="gzip", compression_opts=4, shuffle=True)
@@ -141,11 +155,11 @@ def write_body(body, path: str | Path, mesh_nodes: np.ndarray, compress: bool = 
     omega = np.sqrt(np.abs(body.eigenvalues[nr:]))
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w", track_order=True) as f:
-            f.attrs["format"] = FORMAT
-            f.attrs["version"] = VERSION
-            f.attrs["tool"] = f"wheelflex {__version__}"
-            f.attrs["source"] = body.source
-            f.attrs["method"] = body.method
+            _set_text(f, "format", FORMAT)
+            _set_text(f, "version", VERSION)
+            _set_text(f, "tool", f"wheelflex {__version__}")
+            _set_text(f, "source", str(body.source))
+            _set_text(f, "method", body.method)
             f.attrs["n_dofs_full"] = body.n_dofs
             g = f.create_group("inertia")
             _put(g, "mass", body.mass)
@@ -164,8 +178,8 @@ def write_body(body, path: str | Path, mesh_nodes: np.ndarray, compress: bool = 
             g = f.create_group("interfaces", track_order=True)
             for itf in body.interfaces:
                 h = g.create_group(itf.name)
-                h.attrs["kind"] = itf.kind
-                h.attrs["group"] = itf.group
+                _set_text(h, "kind", itf.kind)
+                _set_text(h, "group", itf.group or "")
                 _put(h, "point", itf.point)
                 _put(h, "nodes", ids[itf.nodes])
                 _put(h, "weights", itf.weights)
@@ -183,7 +197,7 @@ def write_body(body, path: str | Path, mesh_nodes: np.ndarray, compress: bool = 
             if body.load_labels:
                 _put(f, "tread_load_patterns", np.array(body.load_labels, dtype=str))
             g = f.create_group("stress")
-            g.attrs["components"] = " ".join(STRESS_COMPONENTS)
+            _set_text(g, "components", " ".join(STRESS_COMPONENTS))
             _put(g, "nodes", ids[body.stress_nodes])
             _put(g, "coordinates", body.stress_coordinates)
             _put(g, "modes", body.stress_modes, compress)
@@ -191,7 +205,7 @@ def write_body(body, path: str | Path, mesh_nodes: np.ndarray, compress: bool = 
                 _put(g, "centrifugal_per_omega2", body.centrifugal_stress)
             if body.rotating is not None:
                 g = f.create_group("rotating")
-                g.attrs["axis"] = "y"
+                _set_text(g, "axis", "y")
                 rt = body.rotating
                 for name in ("gyroscopic", "softening", "centrifugal_load", "euler_load", "geometric_stiffness"):
                     _put(g, name, getattr(rt, name))
@@ -214,7 +228,7 @@ def write_body(body, path: str | Path, mesh_nodes: np.ndarray, compress: bool = 
                     _put(g, key, np.asarray(value, dtype=float))
             if body.invariants is not None:
                 g = f.create_group("invariants")
-                g.attrs["oe_order"] = "wx^2 wy^2 wz^2 wx*wy wy*wz wx*wz"
+                _set_text(g, "oe_order", "wx^2 wy^2 wz^2 wx*wy wy*wz wx*wz")
                 inv = body.invariants
                 for name in ("ct", "cr", "s", "inertia_first_order", "gr", "ge", "oe", "shape_shape"):
                     _put(g, name, getattr(inv, name), compress)
@@ -241,8 +255,8 @@ def write_body(body, path: str | Path, mesh_nodes: np.ndarray, compress: bool = 
             _put(g, "triangles", body.surface_triangles)
             _put(g, "shapes", body.surface_shapes, compress)
             g = f.create_group("provenance")
-            g.attrs["parameters"] = json.dumps(body.parameters, sort_keys=True, default=str)
-            g.attrs["input_files"] = json.dumps(dict(input_files or {}), sort_keys=True)
+            _set_text(g, "parameters", json.dumps(body.parameters, sort_keys=True, default=str))
+            _set_text(g, "input_files", json.dumps(dict(input_files or {}), sort_keys=True))
             g.attrs["dropped_dependent_vectors"] = body.dropped
             g.attrs["dependence_tolerance"] = body.dependence_tolerance
 

@@ -32,7 +32,7 @@ from wheelflex.errors import FormatError
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "mbs"))
 
 #: cases per strategy in the slow run: 10,000 in all
-SLOW_EXAMPLES = {"_byte_cases": 4000, "_splice_cases": 2000, "_structure_cases": 4000}
+SLOW_EXAMPLES = {"_byte_cases": 6500, "_splice_cases": 1200, "_structure_cases": 2300}
 FAST_EXAMPLES = 60
 SCRATCH = "/dev/shm" if os.path.isdir("/dev/shm") else None
 
@@ -238,7 +238,10 @@ def _structure_cases(n: int):
         path = _scratch(bases[base])
         try:
             for kind, pick, value, array in steps:
-                _mutate(path, kind, pick, value, array)
+                try:
+                    _mutate(path, kind, pick, value, array)
+                except (OSError, ValueError, TypeError, KeyError, RuntimeError):
+                    pass  # a damage that does not apply here (h5py refused to write it)
             _read_within_bounds(path)
         finally:
             os.unlink(path)
