@@ -1,5 +1,6 @@
 """``wheelflex mesh`` and ``wheelflex modes --preset``: files, summary JSON, wheelset frequencies."""
 
+import re
 import json
 
 import meshio
@@ -61,5 +62,6 @@ def test_linear_mesh_too_coarse_for_the_mass_check_is_refused(tmp_path, capsys):
     out = tmp_path / "f.msh"
     assert main(["mesh", "--preset", "freight", "--size", "0.1", "--order", "1", "-o", str(out), "-q"]) == 2
     err = capsys.readouterr().err
-    assert "--preset freight: mesh.size: the mesh's mass differs from the exact value" in err
+    # one density throughout: the mass and volume errors are the same number, either may be named
+    assert re.search(r"--preset freight: mesh\.size: the mesh's (mass|volume) differs from the exact value", err), err
     assert list(tmp_path.iterdir()) == []
