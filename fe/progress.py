@@ -22,16 +22,12 @@ def progress_bar(items: Iterable[T], desc: str, unit: str = "it", enabled: bool 
 @contextmanager
 def step(message: str, enabled: bool = True) -> Iterator[None]:
     """Print ``message ...`` before a step and its wall time after it, on stderr."""
-    from wheelflex.errors import raise_if_interrupted
-
     if not enabled:
         yield
-        raise_if_interrupted()
         return
     print(f"{message} ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     yield
-    raise_if_interrupted()  # a stop signal whose exception was lost in a C callback (gmsh)
     print(f"{message}: done in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
 
 

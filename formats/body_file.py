@@ -297,8 +297,8 @@ class _Reader:
                 if len(seen) >= limit:
                     raise self.fail(where, f"more than {limit} objects; damaged")
                 obj = group[name]
-                token = h5py.h5o.get_info(obj.id).token if hasattr(h5py.h5o.get_info(obj.id), "token") \
-                    else h5py.h5o.get_info(obj.id).addr
+                info = h5py.h5o.get_info(obj.id)
+                token = getattr(info, "token", None) or info.addr  # HDF5 1.12+ names objects by token
                 if token in seen:
                     raise self.fail(where, "links back to an object met before; damaged")
                 seen.add(token)

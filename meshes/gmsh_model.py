@@ -16,9 +16,7 @@ import numpy as np
 
 from fe.mesh import Mesh, read_mesh
 from fe.progress import step
-
-from wheelflex.errors import signals_deferred
-from wheelflex.errors import InputError
+from wheelflex.errors import InputError, signals_deferred
 
 @contextmanager
 def quiet_stdout() -> Iterator[None]:

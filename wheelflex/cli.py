@@ -8,12 +8,13 @@ outputs atomically, so a failed run leaves no partial or overwritten file.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from contextlib import contextmanager
 from typing import Iterator, Sequence
 
 from . import __version__
-from .errors import PENDING_SIGNALS, InputError, Interrupted, SolverError, raise_if_interrupted, signal_received
+from .errors import PENDING_SIGNALS, InputError, SolverError, raise_if_interrupted, signal_received
 
 
 def _add_modes(sub: argparse._SubParsersAction) -> None:
@@ -225,7 +226,6 @@ def _signals_as_exceptions() -> Iterator[None]:
     """SIGINT and SIGTERM become :class:`Interrupted` while a command runs, so that a stopped run
     unwinds like a failed one: temporary files are removed and earlier outputs stay as they were
     (by default SIGTERM would end the process on the spot and leave its temporary files)."""
-    import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
@@ -250,24 +250,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (InputError, SolverError) as err:
         print(f"wheelflex: error: {err}", file=sys.stderr)
         return 2
-    except Exception:
-        if not PENDING_SIGNALS:
-            raise
-        # a library that turned the stop into its own error (gmsh: "wrong mesh element size")
-        exc = Interrupted(PENDING_SIGNALS[-1])
-        print(f"wheelflex: interrupted ({exc.args[0]}); earlier outputs are untouched", file=sys.stderr)
-        return 128 + exc.signum
-    except KeyboardInterrupt as exc:
-        signum = getattr(exc, "signum", 2)
-        print(f"wheelflex: interrupted ({getattr(exc, 'args', ('SIGINT',))[0] or 'SIGINT'}); "
-              "earlier outputs are untouched", file=sys.stderr)
-        return 128 + signum
     except BrokenPipeError:  # output piped into head or less, which stopped reading
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception:
+        if not PENDING_SIGNALS:
+            raise
+        # a library that turned the stop into its own error (gmsh: "wrong mesh element size")
+        return _interrupted(PENDING_SIGNALS[-1])
+    except KeyboardInterrupt as exc:  # Ctrl-C outside main()'s handler keeps the plain exception
+        return _interrupted(getattr(exc, "signum", signal.SIGINT))
 
+
+def _interrupted(signum: int) -> int:
+    """The stop's one line on stderr; exit status 128 + the signal number."""
+    print(f"wheelflex: interrupted ({signal.Signals(signum).name}); earlier outputs are untouched", file=sys.stderr)
+    return 128 + signum
 
 if __name__ == "__main__":
     sys.exit(main())

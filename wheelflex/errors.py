@@ -53,8 +53,8 @@ class Interrupted(KeyboardInterrupt):
 
 #: signals received while a command runs (:func:`wheelflex.cli.main` installs the handler). A
 #: handler's exception is lost where it fires inside a C callback (gmsh's mesh-size callback runs
-#: through ctypes, which prints and drops it), so the signal is also kept here and checked where
-#: a step ends and before any output is renamed into place.
+#: through ctypes, which prints and drops it), so the signal is also kept here: gmsh calls run in
+#: :func:`signals_deferred`, and every output is checked again before it is renamed into place.
 PENDING_SIGNALS: list[int] = []
 
 
