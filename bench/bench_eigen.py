@@ -48,7 +48,10 @@ else:
     kw = dict(rigid_modes=rigid_body_modes(mesh.nodes)) if method.startswith("block") else {{}}
     if method == "block-double":
         kw["precision"] = "double"
-    modes = free_modes(fem.K, fem.M, {n}, method=method.split("-")[0], **kw)
+    # block-threaded-blas: the same solve without wheelflex.threads' hold on OpenBLAS (what
+    # bit-identical results with any thread count cost)
+    solve = free_modes.__wrapped__ if method == "block-threaded-blas" else free_modes
+    modes = solve(fem.K, fem.M, {n}, method=method.split("-")[0], **kw)
     freqs, n_solves, solver, timings = modes.frequencies_hz, modes.n_solves, modes.solver, modes.timings
 t = time.perf_counter() - t0
 print(json.dumps({{"seconds": t, "peak_gib": peak_gib(), "n_dofs": mesh.n_dofs, "n_solves": n_solves,
@@ -61,7 +64,9 @@ def main() -> None:
     parser.add_argument("--sizes", default="0.0218,0.0142", help="element sizes, m (about 0.33 M and 1.1 M DOF)")
     parser.add_argument("--scipy-default-size", type=float, default=0.035, help="size at which scipy's default runs")
     parser.add_argument("--contenders", default="block,block-double,arpack",
-                        help="what runs at each size; 'block' (ours, the default solver) always runs first")
+                        help="what runs at each size; 'block' (ours, the default solver) always runs first; "
+                             "also block-threaded-blas (ours with OpenBLAS on every thread)")
+    parser.add_argument("--name", default="eigen", help="results file bench/results/NAME.json")
     args = parser.parse_args()
     cases = []
     others = [c for c in args.contenders.split(",") if c and c != "block"]
@@ -88,7 +93,7 @@ def main() -> None:
     summary = {"n_modes": N_MODES, "cases": cases, "targets_at_largest": {
         "n_dofs": largest.get("n_dofs"), "under_90_s": largest.get("seconds", 1e9) < 90,
         "peak_under_12_gib": largest.get("peak_gib", 1e9) < 12}}
-    print("written", write_results("eigen", summary))
+    print("written", write_results(args.name, summary))
 
 
 if __name__ == "__main__":

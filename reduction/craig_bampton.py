@@ -19,6 +19,7 @@ import scipy.sparse as sp
 
 from fe.solvers import Constraints, constrained_modes, factorize
 from wheelflex.errors import InputError, SolverError
+from wheelflex.threads import reproducible_dense_algebra
 
 from .basis import ReducedBasis, orthogonalise
 
@@ -38,6 +39,7 @@ def constraint_modes(K: sp.spmatrix, boundary: np.ndarray, solver: str | None = 
     return Psi
 
 
+@reproducible_dense_algebra()
 def craig_bampton(
     K: sp.spmatrix,
     M: sp.spmatrix,

@@ -20,6 +20,7 @@ from fe.progress import step
 from fe.solvers import factorize, free_modes
 from fe.solvers.eigen import DEFAULT_SHIFT
 from wheelflex.errors import InputError
+from wheelflex.threads import reproducible_dense_algebra
 
 from .basis import orthogonalise, projected
 from .check import DEFAULT_THRESHOLD_PCT, FrequencyCheck, frequency_check
@@ -216,6 +217,7 @@ def _free_modes_to(K, M, R, n_modes: int | None, fmax_hz: float | None, solver, 
         n *= 2
 
 
+@reproducible_dense_algebra()
 def reduce_model(
     fem: FEModel, materials: Materials, options: ReductionOptions = ReductionOptions(), progress: bool = False,
     reference_modes=None,

@@ -15,6 +15,7 @@ from typing import Iterator, Sequence
 
 from . import __version__
 from .errors import PENDING_SIGNALS, InputError, SolverError, raise_if_interrupted, signal_received
+from .threads import reproducible_dense_algebra
 
 
 def _add_modes(sub: argparse._SubParsersAction) -> None:
@@ -245,7 +246,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     PENDING_SIGNALS.clear()
     try:
-        with _signals_as_exceptions():
+        with _signals_as_exceptions(), reproducible_dense_algebra():
             return args.run(args)
     except (InputError, SolverError) as err:
         print(f"wheelflex: error: {err}", file=sys.stderr)

@@ -31,6 +31,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from wheelflex.errors import SolverError
+from wheelflex.threads import reproducible_dense_algebra
 
 from ..progress import counter
 from .constraints import Constraints
@@ -208,6 +209,7 @@ def _mass_normalise(vecs: np.ndarray, M: sp.spmatrix) -> np.ndarray:
     return vecs / norms
 
 
+@reproducible_dense_algebra()
 def free_modes(
     K: sp.spmatrix,
     M: sp.spmatrix,

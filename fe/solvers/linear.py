@@ -80,6 +80,12 @@ def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
     return out
 
 
+#: PARDISO's solve in CNR mode gave the same bits with 1 and 2 threads for 1 and for 8 or more
+#: right-hand sides, but differed in the last digit (3e-15) for 2 to 7 (MKL 2026.2, 375 k DOF):
+#: such blocks are padded with zero columns to this width
+REPRODUCIBLE_MIN_RHS = 8
+
+
 class PardisoFactorization:
     """MKL PARDISO factor of a symmetric matrix, kept in MKL's memory until :meth:`free`."""
 
@@ -154,6 +160,12 @@ class PardisoFactorization:
     def solve(self, b: np.ndarray) -> np.ndarray:
         if not self._factored:
             raise SolverError("factorisation was freed")
+        nrhs = 1 if b.ndim == 1 else b.shape[1]
+        if 1 < nrhs < REPRODUCIBLE_MIN_RHS:
+            # zero columns are free next to the factor's memory traffic, and make the bits the same
+            padded = np.zeros((self.n, REPRODUCIBLE_MIN_RHS))
+            padded[:, :nrhs] = b
+            return np.ascontiguousarray(self._call(33, padded)[:, :nrhs], dtype=np.float64)
         return np.ascontiguousarray(self._call(33, b), dtype=np.float64)
 
     def free(self) -> None:

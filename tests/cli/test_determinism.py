@@ -52,6 +52,81 @@ def test_reduction_is_bit_identical_over_runs_and_threads(tmp_path):
     assert _assert_identical(tmp_path / "one.h5", tmp_path / "two.h5") == n > 30
 
 
+@pytest.mark.slow
+def test_wheelset_reduction_is_bit_identical_with_one_or_two_threads(tmp_path):
+    """A body of revolution (degenerate mode pairs) at 102 k DOF: the last digits of threaded
+    OpenBLAS sums and of PARDISO's solves of 2-7 right-hand sides once rotated the pairs and
+    changed 29 of 56 datasets; see wheelflex.threads."""
+    from meshes.spec import SPEC_DIR
+
+    spec = (SPEC_DIR / "standard.toml").read_text()
+    for old, new in (("size = 0.04", "size = 0.25"), ("local_factor = 0.5", "local_factor = 0.6"),
+                     ("ring_nodes = 120", "ring_nodes = 24")):
+        assert old in spec
+        spec = spec.replace(old, new)
+    (tmp_path / "small.toml").write_text(spec)
+    _run(["mesh", "small.toml", "--max-mass-error", "0.01", "-o", "small.msh", "-q"], tmp_path, 2)
+    argv = ["reduce", "small.msh", "--tread-harmonics", "2", "--modes", "20", "--check-modes", "0", "-q"]
+    for name, threads in (("one.h5", 1), ("two.h5", 2)):
+        _run(argv + ["-o", name], tmp_path, threads)
+    assert _assert_identical(tmp_path / "one.h5", tmp_path / "two.h5") > 50
+
+
+def test_pardiso_solves_are_the_same_bits_with_one_or_two_threads():
+    """Blocks of 1 to 9 right-hand sides (2-7 are padded, see REPRODUCIBLE_MIN_RHS)."""
+    pytest.importorskip("pypardiso")
+    from threadpoolctl import threadpool_limits
+
+    from fe.assembly import assemble
+    from fe.materials import STEEL
+    from fe.mesh import elevate_order, read_mesh
+    from fe.solvers.linear import PardisoFactorization
+
+    fem = assemble(elevate_order(read_mesh(BAR)), STEEL)
+    A = (fem.K + 1e3 * fem.M).tocsr()
+    B = np.random.default_rng(3).standard_normal((A.shape[0], 9))
+    results = {}
+    for threads in (1, 2):
+        with threadpool_limits(threads, user_api="blas"):  # MKL's threads, which PARDISO uses
+            factor = PardisoFactorization(A)
+            results[threads] = [factor.solve(B[:, :k]) for k in range(1, 10)]
+            factor.free()
+    differ = [k + 1 for k, (a, b) in enumerate(zip(results[1], results[2])) if a.tobytes() != b.tobytes()]
+    assert not differ, f"PARDISO solves of {differ} right-hand sides differ between 1 and 2 threads"
+
+
+def test_openblas_is_held_to_one_thread_in_the_solvers_and_commands(monkeypatch):
+    import wheelflex.cli as cli
+    from fe.solvers import free_modes
+    from reduction.craig_bampton import craig_bampton
+    from reduction.pipeline import reduce_model
+    from wheelflex.threads import _openblas
+
+    before = [i["num_threads"] for i in _openblas().info()]
+    assert before, "threadpoolctl finds no OpenBLAS"
+    seen = []
+    for function in (free_modes, craig_bampton, reduce_model):
+        function.__wrapped__  # the hold is a decorator on the entry point
+    monkeypatch.setattr(cli, "build_parser", lambda: _FakeParser(seen))
+    assert cli.main([]) == 0
+    assert seen == [[1] * len(before)]
+    assert [i["num_threads"] for i in _openblas().info()] == before
+
+
+class _FakeParser:
+    """A parser whose one command records OpenBLAS's thread counts while it runs."""
+
+    def __init__(self, seen: list) -> None:
+        self.seen = seen
+
+    def parse_args(self, argv):
+        from types import SimpleNamespace
+
+        from wheelflex.threads import _openblas
+
+        return SimpleNamespace(run=lambda args: self.seen.append([i["num_threads"] for i in _openblas().info()]) or 0)
+
+
 def test_the_basis_follows_the_sign_rule():
     """The orthogonalised basis (what every body file stores) has each vector's largest-magnitude
     entry positive, and flipping the input vectors does not change it."""

@@ -1,0 +1,38 @@
+"""Dense linear algebra that gives the same bits with any number of threads.
+
+OpenBLAS splits the sums of a dot product, a norm, a Gram product ``X.T @ Y`` of tall blocks and
+the panels of QR and ``eigh`` among its threads, so their last digits depend on the thread count
+(measured with OpenBLAS 0.3.31 on a 375 k x 78 block: 1e-12 relative in ``X.T @ Y``, 1e-14 in
+``eigh`` of 300 x 300). An eigen solve amplifies such digits into different Ritz values (2e-8
+relative) and, in the degenerate pairs of a body of revolution, into a different rotation of each
+pair: a wheelset's body file then differed in 29 of its 56 datasets between one and two threads.
+
+Inside :func:`reproducible_dense_algebra` OpenBLAS runs on one thread. The threads that matter
+for speed stay: MKL PARDISO (reproducible in its CNR mode, see ``fe.solvers.linear``), MKL's
+sparse products and the numba kernels, whose parallel loops give each thread whole rows. Measured
+on the 375 k-DOF `standard` wheelset reduction: 2 min 46 s with OpenBLAS on one thread against
+2 min 47 s on two (dense products there are chunked to stay in cache and are memory-bound).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+from collections.abc import Iterator
+
+
+@functools.cache
+def _openblas():
+    """threadpoolctl's handle on every OpenBLAS loaded (numpy's and scipy's are separate copies)."""
+    import numpy  # noqa: F401  (load numpy's and scipy's BLAS before threadpoolctl looks)
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController().select(internal_api="openblas")
+
+
+@contextlib.contextmanager
+def reproducible_dense_algebra() -> Iterator[None]:
+    """OpenBLAS on one thread inside the block, restored after; nests."""
+    with _openblas().limit(limits=1):
+        yield
