@@ -9,9 +9,12 @@ pair: a wheelset's body file then differed in 29 of its 56 datasets between one 
 
 Inside :func:`reproducible_dense_algebra` OpenBLAS runs on one thread. The threads that matter
 for speed stay: MKL PARDISO (reproducible in its CNR mode, see ``fe.solvers.linear``), MKL's
-sparse products and the numba kernels, whose parallel loops give each thread whole rows. Measured
-on the 375 k-DOF `standard` wheelset reduction: 2 min 46 s with OpenBLAS on one thread against
-2 min 47 s on two (dense products there are chunked to stay in cache and are memory-bound).
+sparse products and the numba kernels, whose parallel loops give each thread whole rows. What
+the hold costs, measured on this 2-core machine: the 375 k-DOF `standard` wheelset reduction took
+2 min 46 s with OpenBLAS on one thread against 2 min 47 s on two; 60 free-free modes at 1.1 M DOF
+(``bench/bench_eigen.py``, contender ``block-threaded-blas``) 284.7 s against 288.7 s, its
+orthogonalisation 77.9 s against 76.2 s. The dense products there are chunked to stay in cache
+and bound by memory traffic, which a second thread does not add.
 """
 
 from __future__ import annotations
