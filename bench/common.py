@@ -86,15 +86,16 @@ def environment() -> dict:
         "OPENBLAS_L2_SIZE": os.environ.get("OPENBLAS_L2_SIZE"),
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
-    try:
-        from threadpoolctl import threadpool_info
+    # threadpoolctl (a dependency of wheelflex) sees only loaded libraries: without numpy's and
+    # scipy's OpenBLAS loaded first the record was empty
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_info
 
-        info["blas"] = [
-            {k: p.get(k) for k in ("internal_api", "version", "num_threads", "architecture")}
-            for p in threadpool_info()
-        ]
-    except ImportError:
-        info["blas"] = "threadpoolctl not installed"
+    info["blas"] = [
+        {k: p.get(k) for k in ("internal_api", "version", "num_threads", "architecture")}
+        for p in threadpool_info()
+    ]
     return info
 
 

@@ -96,35 +96,26 @@ def test_pardiso_solves_are_the_same_bits_with_one_or_two_threads():
 
 
 def test_openblas_is_held_to_one_thread_in_the_solvers_and_commands(monkeypatch):
+    from types import SimpleNamespace
+
     import wheelflex.cli as cli
     from fe.solvers import free_modes
     from reduction.craig_bampton import craig_bampton
     from reduction.pipeline import reduce_model
     from wheelflex.threads import _openblas
 
-    before = [i["num_threads"] for i in _openblas().info()]
+    def openblas_threads() -> list[int]:
+        return [i["num_threads"] for i in _openblas().info()]
+
+    before = openblas_threads()
     assert before, "threadpoolctl finds no OpenBLAS"
+    assert all(hasattr(f, "__wrapped__") for f in (free_modes, craig_bampton, reduce_model))  # the hold's decorator
     seen = []
-    for function in (free_modes, craig_bampton, reduce_model):
-        function.__wrapped__  # the hold is a decorator on the entry point
-    monkeypatch.setattr(cli, "build_parser", lambda: _FakeParser(seen))
+    command = SimpleNamespace(run=lambda args: seen.append(openblas_threads()) or 0)
+    monkeypatch.setattr(cli, "build_parser", lambda: SimpleNamespace(parse_args=lambda argv: command))
     assert cli.main([]) == 0
     assert seen == [[1] * len(before)]
-    assert [i["num_threads"] for i in _openblas().info()] == before
-
-
-class _FakeParser:
-    """A parser whose one command records OpenBLAS's thread counts while it runs."""
-
-    def __init__(self, seen: list) -> None:
-        self.seen = seen
-
-    def parse_args(self, argv):
-        from types import SimpleNamespace
-
-        from wheelflex.threads import _openblas
-
-        return SimpleNamespace(run=lambda args: self.seen.append([i["num_threads"] for i in _openblas().info()]) or 0)
+    assert openblas_threads() == before
 
 
 def test_the_basis_follows_the_sign_rule():
