@@ -12,9 +12,10 @@ for speed stay: MKL PARDISO (reproducible in its CNR mode, see ``fe.solvers.line
 sparse products and the numba kernels, whose parallel loops give each thread whole rows. What
 the hold costs, measured on this 2-core machine: the 375 k-DOF `standard` wheelset reduction took
 2 min 46 s with OpenBLAS on one thread against 2 min 47 s on two; 60 free-free modes at 1.1 M DOF
-(``bench/bench_eigen.py``, contender ``block-threaded-blas``) 284.7 s against 288.7 s, its
-orthogonalisation 77.9 s against 76.2 s. The dense products there are chunked to stay in cache
-and bound by memory traffic, which a second thread does not add.
+(``bench/bench_eigen.py``, contender ``block-threaded-blas``, two runs of the pair) 284.7 s
+against 288.7 s, then 307.3 s against 277.2 s (orthogonalisation 81.0 s against 72.3 s,
+Rayleigh-Ritz refinement 64.4 s against 45.3 s): between nothing and 11 %. The dense products
+there are chunked to stay in cache and mostly bound by memory traffic.
 """
 
 from __future__ import annotations
