@@ -5,7 +5,9 @@ contact, so our free spinning body is timed too for a like-for-like ratio).
 
 The body: the `standard` preset reduced with 60 free-free modes, RBE3 journals and tread harmonics
 to n = 4 (cached in bench/cache/). The scenario: 300 km/h, 140 kN axle load, a 50 mm flat on the
-right wheel, the co-running track. Each contender runs in its own process with one BLAS thread.
+right wheel, the co-running track; run by the full floating frame and by the model linearised
+about steady rolling (``run.model = "linear"``, timed over ten times the steps, after a short
+run that compiles it). Each contender runs in its own process with one BLAS thread.
 Writes bench/results/mbs.json.
 """
 
@@ -19,6 +21,8 @@ from pathlib import Path
 from common import CACHE, ROOT, run_child, write_results
 
 STEPS = 2000
+#: the linear model (run.model = "linear") runs ten times as many steps for a steadier figure
+LINEAR_STEPS = 20000
 STEP = 1e-5
 
 SCENARIO = """
@@ -57,6 +61,31 @@ wall = marks["end"] - marks["start"]
 steps = summary["steps"] - 1
 print(json.dumps({{"modes": body.n_modes, "steps": steps, "wall_s": wall, "step_us": 1e6 * wall / steps,
                   "newton_per_step": summary["newton_iterations"] / summary["steps"],
+                  "real_time_factor": steps * sc.step / wall, "peak_force_kn": max(summary["peak_force_n"]) / 1e3}}))
+"""
+
+OURS_LINEAR = """
+import dataclasses, json, time
+from mbs import linear_rolling
+from mbs.body import load_body
+from mbs.scenario import read_scenario
+from mbs.simulate import build_model, check_step, steady_rolling
+body = load_body({body!r})
+sc = dataclasses.replace(read_scenario({scenario!r}), model="linear")
+t0 = time.perf_counter()
+wm = build_model(body, sc)
+check_step(wm, sc)
+wm, state = steady_rolling(wm, sc.speed)
+lin = linear_rolling.linearise(wm, state, sc)
+setup = time.perf_counter() - t0
+x, v = linear_rolling.coordinates(lin, state)
+linear_rolling.run(lin, x, v, dataclasses.replace(sc, duration=10 * sc.step))  # compile (cached after)
+t0 = time.perf_counter()
+summary = linear_rolling.run(lin, x, v, sc)
+wall = time.perf_counter() - t0
+steps = summary["steps"]
+print(json.dumps({{"modes": body.n_modes, "steps": steps, "wall_s": wall, "step_us": 1e6 * wall / steps,
+                  "newton_per_step": summary["newton_iterations"] / steps, "setup_s": setup,
                   "real_time_factor": steps * sc.step / wall, "peak_force_kn": max(summary["peak_force_n"]) / 1e3}}))
 """
 
@@ -127,14 +156,20 @@ def main() -> None:
     if not export.exists():
         subprocess.run([str(ROOT / ".venv" / "bin" / "wheelflex"), "export", str(body), "--to", "exudyn", "-o", str(export)],
                        check=True)
+    linear_scenario = CACHE / "mbs_flat_300_linear.toml"
+    linear_scenario.write_text(SCENARIO.format(duration=LINEAR_STEPS * STEP, step=STEP))
     results = {
         "wheelflex_flat_300_kmh": run_child(OURS.format(body=str(body), scenario=str(scenario))),
+        "wheelflex_linear_flat_300_kmh": run_child(OURS_LINEAR.format(body=str(body), scenario=str(linear_scenario))),
         "wheelflex_free_spin": run_child(OURS_FREE.format(body=str(body), steps=STEPS, step=STEP)),
         "exudyn_free_spin": run_child(EXUDYN.format(export=str(export), steps=STEPS, step=STEP)),
     }
     ours, exu_ = results["wheelflex_free_spin"], results["exudyn_free_spin"]
     if "step_us" in ours and "step_us" in exu_:
         results["free_spin_step_ratio_exudyn_over_wheelflex"] = exu_["step_us"] / ours["step_us"]
+    full, linear = results["wheelflex_flat_300_kmh"], results["wheelflex_linear_flat_300_kmh"]
+    if "step_us" in full and "step_us" in linear:
+        results["flat_step_ratio_full_over_linear"] = full["step_us"] / linear["step_us"]
     results["target"] = "real-time factor >= 1 at h = 10 us, one core"
     path = write_results("mbs", {"step_s": STEP, "steps": STEPS, "results": results})
     print(json.dumps(results, indent=2))

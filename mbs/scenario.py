@@ -9,6 +9,7 @@ step_control = false    # true: variable steps up to `step`, local pose error be
 tolerance = 1e-8        # m
 output_every = 10       # steps between stored samples
 modes = "fmax=2000"     # elastic vectors to use (default all)
+model = "full"          # or "linear": linearised about steady rolling, microseconds per step
 
 [vehicle]
 speed_kmh = 300.0
@@ -64,7 +65,8 @@ from wheelflex.errors import InputError
 from .contact import TrackParameters
 
 _KNOWN = {
-    "run": {"duration", "step", "rho_inf", "output_every", "modes", "stiffening", "step_control", "tolerance"},
+    "run": {"duration", "step", "rho_inf", "output_every", "modes", "stiffening", "step_control", "tolerance",
+            "model"},
     "vehicle": {"speed_kmh", "axle_load_kn", "traction_torque_knm"},
     "suspension": {"stiffness", "damping"},
     "contact": {"hertz", "creep", "friction", "rail_head_radius", "wheel_profile_radius", "young", "poisson"},
@@ -102,6 +104,7 @@ class Scenario:
     stiffening: bool = True
     step_control: bool = False
     tolerance: float = 1e-8
+    model: str = "full"  # "full" floating frame, or "linear" about steady rolling (mbs.linear_rolling)
     suspension_stiffness: tuple[float, float, float] = (1.0e6, 1.0e6, 1.0e6)
     suspension_damping: tuple[float, float, float] = (0.0, 0.0, 1.0e4)
     hertz: float | str | None = None  # None: seed 004's C_H from the ring radius; "ellipse": from the radii
@@ -189,6 +192,11 @@ def read_scenario(path: str | Path) -> Scenario:
     if not isinstance(step_control, bool):
         raise InputError(f"must be true or false, got {step_control!r}", source, "run.step_control")
     tolerance = _number(source, "run.tolerance", run.get("tolerance", 1e-8))
+    model_kind = run.get("model", "full")
+    if model_kind not in ("full", "linear"):
+        raise InputError(f"must be \"full\" or \"linear\", got {model_kind!r}", source, "run.model")
+    if model_kind == "linear" and step_control:
+        raise InputError("the linear model runs at a fixed step: set step_control = false", source, "run.step_control")
     speed = _number(source, "vehicle.speed_kmh", vehicle["speed_kmh"]) / 3.6
     load = _number(source, "vehicle.axle_load_kn", vehicle["axle_load_kn"]) * 1e3
     susp = data.get("suspension", {})
@@ -267,6 +275,6 @@ def read_scenario(path: str | Path) -> Scenario:
                _number(source, "fatigue.slope", fat.get("slope", 10.0)), below)
     return Scenario(source=source, duration=duration, step=step, speed=speed, axle_load=load, rho_inf=rho,
                     output_every=every, modes=modes, stiffening=stiffening, step_control=step_control,
-                    tolerance=tolerance, suspension_stiffness=k, suspension_damping=c,
+                    tolerance=tolerance, model=model_kind, suspension_stiffness=k, suspension_damping=c,
                     hertz=hertz, creep=creep, friction=friction, rail_head_radius=rail_head,
                     wheel_profile_radius=profile, young=young, poisson=poisson, traction_torque=torque, track=model, track_parameters=params, irregularity=irregularity, defects=tuple(defects), fatigue=fatigue)

@@ -299,6 +299,16 @@ class ResultWriter:
         if len(self.buffer["time"]) >= self.block:
             self.flush()
 
+    def add_samples(self, samples: dict[str, np.ndarray]) -> None:
+        """Append a block of samples given as arrays (k rows each) under the datasets' names."""
+        self.flush()
+        k = len(samples["time"])
+        for name, ds in self.datasets.items():
+            ds.resize(self.count + k, axis=0)
+            ds[self.count:] = np.asarray(samples[name], float).reshape((k, *ds.shape[1:]))
+        self.count += k
+        self.file.flush()
+
     def flush(self) -> None:
         n = len(self.buffer["time"])
         if not n:
@@ -327,6 +337,59 @@ class ResultWriter:
             pass
 
 
+def _attributes(body: Body, scenario: Scenario) -> dict:
+    return {"body": body.path, "scenario": json.dumps(asdict(scenario), default=str),
+            "labels": json.dumps(list(body.labels))}
+
+
+def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: State, static_forces: list[float],
+                     output: str | Path | None, progress: Callable[[int, int], None] | None) -> dict:
+    """:func:`simulate` with the model linearised about the steady rolling ``state``."""
+    from . import linear_rolling
+
+    lin = linear_rolling.linearise(wm, state, scenario)
+    x, v = linear_rolling.coordinates(lin, state)
+    writer = None
+    if output is not None:
+        writer = ResultWriter(output, wm, _attributes(body, scenario))
+        first = linear_rolling.samples(lin, np.zeros(1), x[None], v[None],
+                                       linear_rolling.point_forces(lin, 0.0, x, v)[2][None],
+                                       _journal_forces(lin, x, v)[None])
+        writer.add_samples(first)
+    n = scenario.n_steps
+
+    def on_chunk(samples, done):
+        if writer is not None and samples is not None:
+            writer.add_samples(samples)
+        if progress is not None:
+            progress(done, n)
+
+    try:
+        summary = linear_rolling.run(lin, x, v, scenario, on_chunk=on_chunk)
+    except BaseException as exc:
+        if writer is not None:
+            writer.abandon(f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
+        raise
+    if writer is not None:
+        writer.finish()
+    h = scenario.step
+    return {"static_force_n": static_forces, "peak_force_n": summary["peak_force_n"], "steps": n,
+            "rejected_steps": 0, "smallest_step_s": h, "largest_step_s": h,
+            "newton_iterations": summary["newton_iterations"], "final_time_s": n * h,
+            "wheels": list(wm.wheel_names), "model": "linear"}
+
+
+def _journal_forces(lin, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(journals, 3) N: the suspension forces on the wheelset at t = 0."""
+    from .rolling_kernels import ROWS_PER_CONTACT
+
+    from .linear_rolling import point_forces
+
+    g = point_forces(lin, 0.0, x, v)[1]
+    start = ROWS_PER_CONTACT * lin.data["ring_theta"].shape[0] + 1
+    return g[start:].reshape(-1, 3)
+
+
 def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
              progress: Callable[[int, int], None] | None = None) -> dict:
     """Run a scenario. Returns a summary (peak and static contact forces per wheel, steps,
@@ -337,14 +400,15 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
     for c in wm.contacts:  # the static readings
         c.evaluate(wm.model, 0.0, state)
     static_forces = [c.last.force for c in wm.contacts]
+    if scenario.model == "linear":
+        return _simulate_linear(body, scenario, wm, state, static_forces, output, progress)
     scheme = GeneralizedAlpha(rho_inf=scenario.rho_inf, rtol=1e-8)
     h = scenario.step
     vdot = initial_acceleration(wm.model, 0.0, state)
     accel = vdot.copy()
     writer = None
     if output is not None:
-        writer = ResultWriter(output, wm, {"body": body.path, "scenario": json.dumps(asdict(scenario), default=str),
-                                           "labels": json.dumps(list(body.labels))})
+        writer = ResultWriter(output, wm, _attributes(body, scenario))
         writer.add(0.0, state, wm)
     peak = np.zeros(len(wm.contacts))
     iterations = 0

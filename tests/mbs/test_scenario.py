@@ -32,6 +32,9 @@ BASE = RUN + "[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n"
     (RUN + "[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\ntraction_torque_knm = 'high'\n", "s.toml: vehicle.traction_torque_knm: must be a number"),
     (BASE + "[contact]\ncreep = 'none'\n[suspension]\nstiffness = [0, 1e6, 1e6]\n",
      "s.toml: suspension.stiffness: must be positive along z, and along x and y without creep forces"),
+    (RUN + "model = 'fast'\n[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n", "s.toml: run.model: must be \"full\" or \"linear\""),
+    (RUN + "model = 'linear'\nstep_control = true\n[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n",
+     "s.toml: run.step_control: the linear model runs at a fixed step"),
 ])
 def test_bad_scenarios_are_named(tmp_path, text, message):
     path = tmp_path / "s.toml"
@@ -52,3 +55,11 @@ def test_creep_fields_are_read(tmp_path):
     assert (sc.creep, sc.friction, sc.rail_head_radius, sc.wheel_profile_radius, sc.hertz, sc.traction_torque) == \
         (True, 0.25, 0.5, 0.8, "ellipse", 7.5e3)
     assert sc.fatigue == (240e6, 1e7, 10.0, "none")
+
+
+def test_the_model_is_read(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(RUN + "model = 'linear'\n[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n")
+    assert read_scenario(path).model == "linear"
+    path.write_text(BASE)
+    assert read_scenario(path).model == "full"

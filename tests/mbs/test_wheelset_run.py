@@ -322,3 +322,52 @@ def test_step_control_keeps_the_impact_with_fewer_steps(body, tmp_path):
     assert adaptive["steps"] < 0.5 * fixed["steps"]
     assert adaptive["largest_step_s"] == pytest.approx(5e-5) and adaptive["smallest_step_s"] < 2e-5
     assert adaptive["final_time_s"] == pytest.approx(0.004, rel=1e-9)
+
+
+def test_linear_model_matches_the_full_model_on_a_flat_impact(body, tmp_path):
+    """The wheelset linearised about steady rolling (run.model = "linear") against the full floating
+    frame on the same 50 mm flat impact at 100 km/h (co-running track, creep forces), sample by sample.
+    Measured at 10 ms: peaks within 2e-5, the normal force within 3e-4 of its peak and q within 3e-3
+    of its largest value; the longitudinal creep force, which the dropped couplings of the roll and
+    yaw rates touch, within 6.7 % of its rms (the largest local gap while the other wheel is off the rail)."""
+    results = {}
+    for model in ("full", "linear"):
+        sc = dataclasses.replace(scenario(tmp_path, speed=100.0, duration=0.01, flat=0.05, centre=175.0), model=model)
+        out = tmp_path / f"{model}.h5"
+        results[model] = (run(body, sc, out), out)
+    (full, full_path), (linear, linear_path) = results["full"], results["linear"]
+    assert linear["model"] == "linear" and linear["steps"] == full["steps"]
+    with h5py.File(full_path) as f, h5py.File(linear_path) as g:
+        assert g.attrs["complete"] and set(g) == set(f) and set(g["contact"]) == set(f["contact"])
+        assert np.array_equal(f["time"][:], g["time"][:])
+        N_full, N_lin = f["contact/normal_force"][:], g["contact/normal_force"][:]
+        q_full, q_lin = f["q"][:], g["q"][:]
+        Fx_full, Fx_lin = f["contact/tangential_force"][:, :, 0], g["contact/tangential_force"][:, :, 0]
+        journal_full, journal_lin = f["journal_force"][:], g["journal_force"][:]
+    peak = N_full.max()
+    print(f"flat impact, full against linear: peaks {np.round(full['peak_force_n'], 1)} and "
+          f"{np.round(linear['peak_force_n'], 1)} N; normal force {np.abs(N_lin - N_full).max() / peak:.2e} of the "
+          f"peak; q {np.abs(q_lin - q_full).max() / np.abs(q_full).max():.2e}; Fx rms "
+          f"{np.sqrt(np.mean((Fx_lin - Fx_full) ** 2)) / np.sqrt(np.mean(Fx_full ** 2)):.2e}")
+    assert N_full.max() > 3 * full["static_force_n"][1]  # the impact is in the window
+    assert linear["peak_force_n"] == pytest.approx(full["peak_force_n"], rel=2e-4)
+    assert np.abs(N_lin - N_full).max() <= 2e-3 * peak
+    assert np.abs(q_lin - q_full).max() <= 1e-2 * np.abs(q_full).max()
+    assert np.abs(journal_lin - journal_full).max() <= 1e-3 * np.abs(journal_full).max()
+    assert np.sqrt(np.mean((Fx_lin - Fx_full) ** 2)) <= 0.1 * np.sqrt(np.mean(Fx_full ** 2))
+
+
+def test_linear_model_refuses_what_it_does_not_model(body, tmp_path):
+    """A body whose transverse inertias differ is not a wheelset the linear model can spin."""
+    from mbs import linear_rolling
+
+    sc = dataclasses.replace(scenario(tmp_path, speed=100.0, duration=0.001), model="linear")
+    wm, state = steady_rolling(build_model(body, sc), sc.speed)
+    frame = wm.model.frame
+    original = frame.body
+    frame.body = dataclasses.replace(original, inertia_origin=original.inertia_origin @ np.diag([1.0, 1.0, 1.05]))
+    try:
+        with pytest.raises(InputError, match="axisymmetric wheelset: its transverse inertias"):
+            linear_rolling.linearise(wm, state, sc)
+    finally:
+        frame.body = original

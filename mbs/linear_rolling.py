@@ -1,0 +1,328 @@
+r"""The wheelset linearised about steady rolling: a run in microseconds per step (``[run] model = "linear"``).
+
+The full model (:mod:`mbs.floating_frame`) keeps every term of the floating frame, quadratic in
+q included, and costs a Newton solve over all coordinates per iteration. Railway impact and
+roughness studies run far from its large-motion reach: the wheelset spins at a constant Ω to
+within parts per thousand, rolls and yaws by microradians, and deforms by tenths of a millimetre.
+Linearised about that steady rolling (seed 002 eq. 3 for the elastic part), the equations have
+constant coefficients and the only non-linear, turning terms are the point forces, which
+:mod:`mbs.rolling_kernels` solves for alone.
+
+Coordinates x = (r, φ, q, z): the frame origin r (3, m, inertial, as in the full model), small
+inertial rotations φ (3, rad) added to the spin angle ψ = ψ₀ + Ω t about y, the elastic
+coordinates q (body frame) and the track coordinates z. Terms kept, all taken from the same body
+file and kernel as the full model:
+
+- elastic: Me q̈ + (D + 2Ω Gy) q̇ + (K + Ω²(Kσ − softening)) q = Ω² L + Σ Φᵀ Aᵀ f, the matrices of
+  :func:`mbs.kernels.floating_frame_terms` at q = 0, ω = Ω e_y;
+- rigid translation: m r̈ (+ the mass coupling of an axial centre-of-mass offset) = forces + the
+  unbalance force Ω² A c_radial of a centre of mass off the axle (turning with ψ);
+- rigid rotation: J φ̈ + Ip Ω (φ̇ × e_y) = moments, J = diag(Id, Ip, Id) with Id the mean of the
+  two transverse inertias (an axisymmetric wheelset; refused when they differ by over 1 %);
+- track masses, pads and ballast as in the full model; contacts (Hertz, defects, irregularity,
+  creep with the convective velocity Ω e_y × A Φ q of the turning deformation) and the journal
+  springs through their rows.
+
+Dropped: terms of second order in (q, φ, φ̇) (the q-dependence of the inertia and the couplings
+of the elastic coordinates to the rigid roll and yaw rates), the products of inertia, and the
+irregularity's curvature in the Newton matrix (not in the residual). ``tests/mbs/test_linear_rolling.py``
+compares the two models on the same flat impact.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wheelflex.errors import InputError, SolverError
+
+from .contact import CoRunningTrack, WheelRailContact
+from .floating_frame import State
+from .integrator import GeneralizedAlpha
+from .model import BodyTorque, Gravity, PointSpringDamper
+from .rolling_kernels import ROWS_PER_CONTACT, advance, build_rows, point_laws
+from .scenario import Scenario
+
+#: samples of a wheel's radius deviation over one revolution (cubic Hermite in between)
+DEFECT_SAMPLES = 2 ** 15
+#: irregularity table spacing, as a fraction of its shortest wavelength
+IRREGULARITY_SPACING = 1.0 / 16
+#: largest relative difference of the two transverse inertias for the axisymmetric rigid rotation
+AXISYMMETRY_TOLERANCE = 0.01
+
+
+@dataclass(frozen=True, eq=False)
+class LinearRolling:
+    """The linear model's matrices (n = 6 + m + n_z): mass, damping, stiffness (n, n) and the
+    constant force (n,) N; the spin Ω (rad/s) and start angle ψ₀ (rad); and the kernel's data."""
+
+    mass: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+    force: np.ndarray
+    omega: float
+    psi0: float
+    m: int
+    data: dict
+
+
+def _spin_angle(state: State) -> float:
+    w, x, y, z = state.p
+    if abs(x) > 1e-9 or abs(z) > 1e-9:
+        raise SolverError("the linear model starts from an orientation turned about the axle only")
+    return 2.0 * math.atan2(y, w)
+
+
+def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
+    """The model of ``wm`` (a :class:`mbs.simulate.WheelsetModel`) linearised about the steady
+    rolling ``state`` (from :func:`mbs.simulate.steady_rolling`)."""
+    frame = wm.model.frame
+    body = frame.body
+    m = frame.m
+    nz = wm.model.other_masses.size
+    n = 6 + m + nz
+    omega = float(state.omega[1])
+    psi0 = _spin_angle(state)
+    J0 = body.inertia_origin
+    transverse = 0.5 * (J0[0, 0] + J0[2, 2])
+    if abs(J0[0, 0] - J0[2, 2]) > AXISYMMETRY_TOLERANCE * transverse:
+        raise InputError(f"the linear model needs an axisymmetric wheelset: its transverse inertias are "
+                         f"{J0[0, 0]:.4g} and {J0[2, 2]:.4g} kg m²", body.path, "inertia")
+    scale = body.mass * max(r.radius for r in body.rings)
+    if m and max(np.abs(body.ct).max(), np.abs(body.cr).max()) > 1e-6 * scale:
+        raise InputError("the linear model needs elastic vectors mass-orthogonal to the rigid-body modes "
+                         "(Ct, Cr = 0)", body.path, "invariants")
+    spin = State(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(m), np.zeros(3),
+                 np.array([0.0, omega, 0.0]), np.zeros(m))
+    terms = frame.terms(spin)
+    e = slice(6, 6 + m)
+    M = np.zeros((n, n))
+    C = np.zeros((n, n))
+    K = np.zeros((n, n))
+    f = np.zeros(n)
+    c_axial = np.array([0.0, body.first_moment[1], 0.0])
+    c_radial = body.first_moment - c_axial
+    M[:3, :3] = body.mass * np.eye(3)
+    coupling = -np.array([[0.0, -c_axial[2], c_axial[1]], [c_axial[2], 0.0, -c_axial[0]],
+                          [-c_axial[1], c_axial[0], 0.0]])
+    M[:3, 3:6] = coupling
+    M[3:6, :3] = coupling.T
+    Ip = J0[1, 1]
+    M[3:6, 3:6] = np.diag([transverse, Ip, transverse])
+    C[3:6, 3:6] = Ip * omega * np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    M[e, e] = body.modal_mass
+    C[e, e] = terms.d_velocity[6:, 6:]
+    # the Coriolis couplings of the spin rate and the elastic velocities (constant: about the axle)
+    C[e, 4] = terms.d_velocity[6:, 4]
+    C[4, e] = terms.d_velocity[4, 6:]
+    K[e, e] = terms.d_elastic[6:]
+    f[e] = -terms.forces[6:]  # the centrifugal load Ω² L
+    M[6 + m:, 6 + m:] = np.diag(wm.model.other_masses)
+    springs: list[PointSpringDamper] = []
+    contacts: list[WheelRailContact] = []
+    for element in wm.model.elements:
+        if isinstance(element, Gravity):
+            g = np.asarray(element.g, float)
+            f[:3] += body.mass * g
+            f[3:6] += np.cross(c_axial, g)
+        elif isinstance(element, BodyTorque):
+            f[3:6] += float(element.torque(0.0)) * np.asarray(element.axis, float)
+        elif isinstance(element, CoRunningTrack):
+            p = element.p
+            idx = [6 + m + element.rail, 6 + m + element.sleeper]
+            K[np.ix_(idx, idx)] += [[p.pad_stiffness, -p.pad_stiffness], [-p.pad_stiffness, p.pad_stiffness + p.ballast_stiffness]]
+            C[np.ix_(idx, idx)] += [[p.pad_damping, -p.pad_damping], [-p.pad_damping, p.pad_damping + p.ballast_damping]]
+        elif isinstance(element, PointSpringDamper):
+            springs.append(element)
+        elif isinstance(element, WheelRailContact):
+            contacts.append(element)
+        else:
+            raise InputError(f"the linear model has no {type(element).__name__}", scenario.source, "run.model")
+    if len({len(c.ring.theta) for c in contacts}) != 1:
+        raise InputError("the linear model needs tread rings with the same number of nodes", body.path, "rings")
+    if len({s.anchor_velocity for s in springs}) > 1:
+        raise InputError("the linear model needs one bogie frame speed for every journal", scenario.source, "suspension")
+    am, af, beta, gamma = GeneralizedAlpha(rho_inf=scenario.rho_inf).coefficients
+    h = scenario.step
+    S = M + h * gamma * C + h * h * beta * (1 - af) / (1 - am) * K
+    S_inv = np.linalg.inv(S)
+    unbalance = np.zeros((2, n))
+    unbalance[0, :3] = omega ** 2 * np.array([c_radial[0], 0.0, c_radial[2]])  # × cos ψ
+    unbalance[1, :3] = omega ** 2 * np.array([c_radial[2], 0.0, -c_radial[0]])  # × sin ψ
+    ring_shapes = np.ascontiguousarray(np.stack([c.ring.shapes for c in contacts]), float)  # (w, r, 3, m)
+    journal_shapes = np.ascontiguousarray(np.stack([s.shape for s in springs]), float) if springs else np.zeros((0, 3, m))
+    defect_v = np.zeros((len(contacts), DEFECT_SAMPLES))
+    defect_d = np.zeros_like(defect_v)
+    angles = -np.pi + 2 * np.pi * np.arange(DEFECT_SAMPLES) / DEFECT_SAMPLES
+    irr_tables = []
+    for i, c in enumerate(contacts):
+        if c.defect is not None:
+            values = np.array([c.defect.radius_deviation(float(a)) for a in angles])
+            defect_v[i], defect_d[i] = values[:, 0], values[:, 1]
+        irr_tables.append(_irregularity_table(c, state, scenario))
+    n_irr = max(t[0].size for t in irr_tables)
+    irr_v = np.zeros((len(contacts), n_irr))
+    irr_d = np.zeros_like(irr_v)
+    irr_grid = np.zeros((len(contacts), 2))
+    for i, (values, slopes, start, spacing) in enumerate(irr_tables):
+        irr_v[i, :values.size], irr_d[i, :values.size] = values, slopes
+        irr_grid[i] = start, spacing
+    creep_on = any(c.creep is not None for c in contacts)
+    creep = np.zeros((len(contacts), 7))
+    for i, c in enumerate(contacts):
+        if c.creep is not None:
+            law = c.creep
+            shear = law.young / (2.0 * (1.0 + law.poisson))
+            unit = law.ellipse(1.0)
+            creep[i] = (shear * unit.a * unit.b, *law.coefficients, law.friction, shear)
+    elastic_inverse = S_inv[:, e]
+    data = dict(
+        m=m,
+        solved_force=S_inv @ f, solved_damping=np.ascontiguousarray(S_inv @ C), solved_stiffness=np.ascontiguousarray(S_inv @ K),
+        unbalance=unbalance, unbalance_solved=np.ascontiguousarray(unbalance @ S_inv.T),
+        ring_theta=np.ascontiguousarray(np.stack([c.ring.theta for c in contacts]), float), ring_shapes=ring_shapes,
+        ring_solved=np.ascontiguousarray(np.einsum("jq,wrkq->wrkj", elastic_inverse, ring_shapes)),
+        ring_geometry=np.array([[c.ring.y, c.ring.radius] for c in contacts]),
+        rail_index=np.array([-1 if c.rail_index is None else 6 + m + c.rail_index for c in contacts], dtype=np.int64),
+        journal_shapes=journal_shapes,
+        journal_solved=np.ascontiguousarray(np.einsum("jq,skq->skj", elastic_inverse, journal_shapes)),
+        journal_points=np.array([np.asarray(s.x, float) for s in springs]).reshape(-1, 3),
+        rigid_solved=np.ascontiguousarray(S_inv.T),
+        contact=np.array([[c.c_h, float(c.defect is not None), float(c.irregularity is not None)] for c in contacts]),
+        defect_v=defect_v, defect_d=defect_d, irr_v=irr_v, irr_d=irr_d, irr_grid=irr_grid,
+        creep=creep, creep_on=creep_on, speed=max(scenario.speed, 1e-300),
+        journal=np.array([[s.stiffness, s.damping, s.anchor, s.preload] for s in springs], float).reshape(-1, 4, 3),
+        anchor_velocity=np.asarray(springs[0].anchor_velocity if springs else (0.0, 0.0, 0.0), float),
+    )
+    return LinearRolling(M, C, K, f, omega, psi0, m, data)
+
+
+def _irregularity_table(contact: WheelRailContact, state: State, scenario: Scenario):
+    """(values, slopes, start, spacing) of the contact's rail irregularity over the run's reach."""
+    irr = contact.irregularity
+    if irr is None:
+        return np.zeros(2), np.zeros(2), 0.0, 1.0
+    spacing = irr.shortest * IRREGULARITY_SPACING
+    start = float(state.r[0]) - 2.0
+    end = float(state.r[0]) + scenario.speed * scenario.duration + 2.0
+    x = start + spacing * np.arange(int(math.ceil((end - start) / spacing)) + 1)
+    values = np.empty_like(x)
+    slopes = np.empty_like(x)
+    k = 2 * np.pi * irr.frequencies
+    for lo in range(0, x.size, 4096):
+        arg = np.outer(x[lo:lo + 4096], k) + irr.phases
+        values[lo:lo + 4096] = np.cos(arg) @ irr.amplitudes
+        slopes[lo:lo + 4096] = -np.sin(arg) @ (irr.amplitudes * k)
+    return values, slopes, start, spacing
+
+
+def coordinates(lin: LinearRolling, state: State) -> tuple[np.ndarray, np.ndarray]:
+    """(x, ẋ) of the linear model for a full-model state turned about the axle only."""
+    omega = np.array([0.0, lin.omega, 0.0])
+    return (np.concatenate([state.r, np.zeros(3), state.q, state.z]),
+            np.concatenate([state.v, state.omega - omega, state.qd, state.zd]))
+
+
+def _kernel_rows(lin: LinearRolling, psi: float):
+    d = lin.data
+    n = lin.mass.shape[0]
+    return build_rows(psi, lin.omega, lin.m, n, 6, d["ring_theta"], d["ring_shapes"], d["ring_solved"],
+                      d["ring_geometry"], d["rail_index"], d["journal_shapes"], d["journal_solved"],
+                      d["journal_points"], d["rigid_solved"])
+
+
+def point_forces(lin: LinearRolling, t: float, x: np.ndarray, v: np.ndarray):
+    """(L (k, n), g (k,), readings (wheels, 10)): the rows and point forces at (t, x, ẋ)."""
+    d = lin.data
+    psi_nominal = lin.psi0 + lin.omega * t
+    L, Lt, _, w0, _, levers = _kernel_rows(lin, psi_nominal + x[4])
+    g, _, _, readings = point_laws(L @ x, L @ v + Lt @ x + w0, t, psi_nominal, d["contact"], d["defect_v"],
+                                   d["defect_d"], d["irr_v"], d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"],
+                                   d["speed"], d["journal"], levers, d["anchor_velocity"])
+    return L, g, readings
+
+
+def acceleration(lin: LinearRolling, t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """ẍ from the equations of motion at (t, x, ẋ)."""
+    L, g, _ = point_forces(lin, t, x, v)
+    psi = lin.psi0 + lin.omega * t + x[4]
+    d = lin.data
+    unbalance = math.cos(psi) * d["unbalance"][0] + math.sin(psi) * d["unbalance"][1]
+    rhs = lin.force + unbalance - lin.damping @ v - lin.stiffness @ x + L.T @ g
+    return np.linalg.solve(lin.mass, rhs)
+
+
+def orientation(lin: LinearRolling, t: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """(k, 4) unit quaternions: the small rotation φ (k, 3) after the spin ψ₀ + Ω t + φ_y about y."""
+    psi = lin.psi0 + lin.omega * t + phi[:, 1]
+    spin = np.stack([np.cos(psi / 2), np.zeros_like(psi), np.sin(psi / 2), np.zeros_like(psi)], axis=1)
+    tilt = np.stack([np.ones_like(psi), 0.5 * phi[:, 0], np.zeros_like(psi), 0.5 * phi[:, 2]], axis=1)
+    tilt /= np.linalg.norm(tilt, axis=1, keepdims=True)
+    w1, x1, y1, z1 = tilt.T
+    w2, x2, y2, z2 = spin.T
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=1)
+
+
+def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, chunk_records: int = 256,
+        on_chunk=None) -> dict:
+    """Integrate the scenario's duration from (x, ẋ) at t = 0 with generalized-α at its step.
+
+    ``on_chunk(samples, steps_done)`` receives each block of samples (a dict of arrays named as
+    in the results file) as it is computed. Returns the peak normal forces and Newton iterations."""
+    d = lin.data
+    h = scenario.step
+    n_steps = scenario.n_steps
+    every = scenario.output_every
+    coefficients = np.array(GeneralizedAlpha(rho_inf=scenario.rho_inf).coefficients)
+    x, v = x.astype(float).copy(), v.astype(float).copy()
+    vdot = acceleration(lin, 0.0, x, v)
+    accel = vdot.copy()
+    g = point_forces(lin, 0.0, x, v)[1].copy()
+    nc = d["ring_theta"].shape[0]
+    nj = d["journal_shapes"].shape[0]
+    peak = np.zeros(nc)
+    done = 0
+    iterations = 0
+    m = lin.m
+    while done < n_steps:
+        steps = min(chunk_records * every, n_steps - done)
+        size = steps // every + 1
+        out_t, out_x, out_v = np.zeros(size), np.zeros((size, x.size)), np.zeros((size, x.size))
+        out_c, out_j = np.zeros((size, nc, 10)), np.zeros((size, nj, 3))
+        records, its, status = advance(
+            steps, every, done, h, coefficients, x, v, vdot, accel, g, lin.omega,
+            lin.psi0, m, d["solved_force"], d["solved_damping"], d["solved_stiffness"], d["unbalance_solved"],
+            d["ring_theta"], d["ring_shapes"], d["ring_solved"], d["ring_geometry"], d["rail_index"], d["journal_shapes"],
+            d["journal_solved"], d["journal_points"], d["rigid_solved"], d["contact"], d["defect_v"], d["defect_d"],
+            d["irr_v"], d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"],
+            d["anchor_velocity"], 1e-8, 25, out_t, out_x, out_v, out_c, out_j, peak)
+        iterations += its
+        if status:
+            raise SolverError(f"t = {(done + status) * h:.6g} s: Newton did not converge in 25 iterations at step {h:.3g} s "
+                              "(linear model)")
+        done += steps
+        if on_chunk is not None and records:
+            on_chunk(samples(lin, out_t[:records], out_x[:records], out_v[:records], out_c[:records], out_j[:records]), done)
+        elif on_chunk is not None:
+            on_chunk(None, done)
+    return {"peak_force_n": peak.tolist(), "newton_iterations": iterations, "steps": n_steps}
+
+
+def samples(lin: LinearRolling, t, x, v, contact, journal) -> dict[str, np.ndarray]:
+    """The results-file datasets of recorded (t, x, ẋ) and readings."""
+    m = lin.m
+    phi_dot = v[:, 3:6]
+    psi = lin.psi0 + lin.omega * t + x[:, 4]
+    c, s = np.cos(psi), np.sin(psi)
+    omega_body = np.stack([c * phi_dot[:, 0] - s * phi_dot[:, 2], lin.omega + phi_dot[:, 1],
+                           s * phi_dot[:, 0] + c * phi_dot[:, 2]], axis=1)
+    out = {"time": t, "r": x[:, :3], "orientation": orientation(lin, t, x[:, 3:6]), "q": x[:, 6:6 + m],
+           "v": v[:, :3], "omega": omega_body, "qd": v[:, 6:6 + m], "z": x[:, 6 + m:], "zd": v[:, 6 + m:],
+           "contact/normal_force": contact[:, :, 0], "contact/penetration": contact[:, :, 1],
+           "contact/theta": contact[:, :, 2], "contact/x": contact[:, :, 3],
+           "contact/creepage": contact[:, :, 4:7], "contact/tangential_force": contact[:, :, 7:10],
+           "journal_force": journal}
+    return out

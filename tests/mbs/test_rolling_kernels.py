@@ -1,0 +1,69 @@
+"""The compiled pieces of the linear rolling model against the full model's own code: the creep
+law, the table interpolation, and the Newton solve of the point forces."""
+
+import numpy as np
+import pytest
+
+from mbs.creep import CreepLaw
+from mbs.defects import HaversineFlat
+from mbs.rolling_kernels import _solve_small, creep_forces, hermite
+
+
+def _creep_parameters(law: CreepLaw) -> np.ndarray:
+    shear = law.young / (2.0 * (1.0 + law.poisson))
+    unit = law.ellipse(1.0)
+    return np.array([shear * unit.a * unit.b, *law.coefficients, law.friction, shear])
+
+
+@pytest.mark.parametrize("xi", [(1e-5, -2e-5, 0.01), (2e-3, 1e-3, 0.05), (0.02, -0.01, 0.2), (0.0, 0.0, 0.0)])
+def test_creep_forces_are_the_creep_law(xi):
+    """Values and creepage derivatives as CreepLaw.forces (linear, saturating and saturated), and
+    dT/dN against a central difference of CreepLaw.forces."""
+    law = CreepLaw(0.5 / 0.46, 0.5 / 0.3, friction=0.3)
+    xi = np.array(xi)
+    load = 7.0e4
+    T, dT, dTdN = creep_forces(load, xi, _creep_parameters(law))
+    T_ref, dT_ref = law.forces(load, xi)
+    scale = max(np.abs(T_ref).max(), 1.0)
+    assert np.abs(T - T_ref).max() <= 1e-12 * scale
+    assert np.abs(dT - dT_ref).max() <= 1e-10 * max(np.abs(dT_ref).max(), 1.0)
+    step = 1.0
+    dN_ref = (law.forces(load + step, xi)[0] - law.forces(load - step, xi)[0]) / (2 * step)
+    assert np.abs(dTdN - dN_ref).max() <= 1e-5 * max(np.abs(dN_ref).max(), 1e-9)
+
+
+def test_no_load_no_creep_force():
+    law = CreepLaw(1.0, 1.6)
+    T, dT, dN = creep_forces(0.0, np.array([1e-3, 0.0, 0.0]), _creep_parameters(law))
+    assert not T.any() and not dT.any() and not dN.any()
+
+
+def test_hermite_table_of_a_flat():
+    """A haversine flat sampled as the linear model does (2^15 angles) is interpolated to 1e-9 of
+    its depth, slope included, also between the samples and across the wrap at -pi."""
+    flat = HaversineFlat(0.05, 0.46, centre=np.pi - 0.02)
+    n = 2 ** 15
+    angles = -np.pi + 2 * np.pi * np.arange(n) / n
+    table = np.array([flat.radius_deviation(a) for a in angles])
+    rng = np.random.default_rng(3)
+    for theta in np.concatenate([rng.uniform(-np.pi, np.pi, 400), np.pi - 0.02 + rng.uniform(-0.06, 0.06, 400)]):
+        value, slope = hermite(table[:, 0], table[:, 1], -np.pi, 2 * np.pi / n, theta, True)
+        ref, ref_slope = flat.radius_deviation(theta)
+        assert abs(value - ref) <= 1e-9 * flat.depth
+        assert abs(slope - ref_slope) <= 1e-5 * flat.depth * 2 * np.pi / flat.length * flat.radius
+
+
+def test_hermite_is_clamped_outside_an_open_table():
+    x = np.linspace(0.0, 1.0, 11)
+    value, _ = hermite(x ** 2, 2 * x, 0.0, 0.1, 2.0, False)
+    assert value == pytest.approx(1.0)
+
+
+def test_small_solve_is_lapack():
+    rng = np.random.default_rng(1)
+    J = rng.standard_normal((15, 15)) + 5 * np.eye(15)
+    b = rng.standard_normal(15)
+    x, ok = _solve_small(J.copy(), b.copy())
+    assert ok and np.allclose(x, np.linalg.solve(J, b), rtol=1e-12, atol=1e-12)
+    _, ok = _solve_small(np.zeros((3, 3)), np.ones(3))
+    assert not ok
