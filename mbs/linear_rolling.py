@@ -14,7 +14,8 @@ coordinates q (body frame) and the track coordinates z. Terms kept, all taken fr
 file and kernel as the full model:
 
 - elastic: Me q̈ + (D + 2Ω Gy) q̇ + (K + Ω²(Kσ − softening)) q = Ω² L + Σ Φᵀ Aᵀ f, the matrices of
-  :func:`mbs.kernels.floating_frame_terms` at q = 0, ω = Ω e_y;
+  :func:`mbs.kernels.floating_frame_terms` at q = 0, ω = Ω e_y, with its Coriolis coupling of
+  the spin-rate perturbation φ̇_y and the elastic velocities;
 - rigid translation: m r̈ (+ the mass coupling of an axial centre-of-mass offset) = forces + the
   unbalance force Ω² A c_radial of a centre of mass off the axle (turning with ψ);
 - rigid rotation: J φ̈ + Ip Ω (φ̇ × e_y) = moments, J = diag(Id, Ip, Id) with Id the mean of the
