@@ -43,7 +43,7 @@ from .contact import CoRunningTrack, WheelRailContact
 from .floating_frame import State
 from .integrator import GeneralizedAlpha
 from .model import BodyTorque, Gravity, PointSpringDamper
-from .rolling_kernels import ROWS_PER_CONTACT, advance, build_rows, point_laws
+from .rolling_kernels import advance, piece_rows, point_laws
 from .scenario import Scenario
 
 #: samples of a wheel's radius deviation over one revolution (cubic Hermite in between)
@@ -178,19 +178,25 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
             shear = law.young / (2.0 * (1.0 + law.poisson))
             unit = law.ellipse(1.0)
             creep[i] = (shear * unit.a * unit.b, *law.coefficients, law.friction, shear)
-    elastic_inverse = S_inv[:, e]
+    # the pieces the rows are made of: unit vectors of r, φ and the track, then the body-frame
+    # components of every ring node and journal shape (see rolling_kernels.piece_rows)
+    elastic_pieces = np.concatenate([ring_shapes.reshape(-1, m), journal_shapes.reshape(-1, m)])
+    rigid = 6 + nz
+    vectors = np.zeros((n, rigid + elastic_pieces.shape[0]))
+    vectors[np.arange(6), np.arange(6)] = 1.0
+    vectors[6 + m + np.arange(nz), 6 + np.arange(nz)] = 1.0
+    vectors[e, rigid:] = elastic_pieces.T
+    solved_pieces = S_inv @ vectors
     data = dict(
         m=m,
         solved_force=S_inv @ f, solved_damping=np.ascontiguousarray(S_inv @ C), solved_stiffness=np.ascontiguousarray(S_inv @ K),
         unbalance=unbalance, unbalance_solved=np.ascontiguousarray(unbalance @ S_inv.T),
-        ring_theta=np.ascontiguousarray(np.stack([c.ring.theta for c in contacts]), float), ring_shapes=ring_shapes,
-        ring_solved=np.ascontiguousarray(np.einsum("jq,wrkq->wrkj", elastic_inverse, ring_shapes)),
+        piece_vectors=vectors, piece_shapes=np.ascontiguousarray(elastic_pieces),
+        piece_solved=np.ascontiguousarray(solved_pieces.T), piece_gram=np.ascontiguousarray(vectors.T @ solved_pieces),
+        ring_theta=np.ascontiguousarray(np.stack([c.ring.theta for c in contacts]), float),
         ring_geometry=np.array([[c.ring.y, c.ring.radius] for c in contacts]),
-        rail_index=np.array([-1 if c.rail_index is None else 6 + m + c.rail_index for c in contacts], dtype=np.int64),
-        journal_shapes=journal_shapes,
-        journal_solved=np.ascontiguousarray(np.einsum("jq,skq->skj", elastic_inverse, journal_shapes)),
+        rail_index=np.array([-1 if c.rail_index is None else c.rail_index for c in contacts], dtype=np.int64),
         journal_points=np.array([np.asarray(s.x, float) for s in springs]).reshape(-1, 3),
-        rigid_solved=np.ascontiguousarray(S_inv.T),
         contact=np.array([[c.c_h, float(c.defect is not None), float(c.irregularity is not None)] for c in contacts]),
         defect_v=defect_v, defect_d=defect_d, irr_v=irr_v, irr_d=irr_d, irr_grid=irr_grid,
         creep=creep, creep_on=creep_on, speed=max(scenario.speed, 1e-300),
@@ -226,22 +232,26 @@ def coordinates(lin: LinearRolling, state: State) -> tuple[np.ndarray, np.ndarra
             np.concatenate([state.v, state.omega - omega, state.qd, state.zd]))
 
 
-def _kernel_rows(lin: LinearRolling, psi: float):
+def rows(lin: LinearRolling, psi: float):
+    """(L (k, n), L̃ (k, n), w₀ (k,), levers (journals, 3)): the rows at spin angle ψ, dense."""
     d = lin.data
-    n = lin.mass.shape[0]
-    return build_rows(psi, lin.omega, lin.m, n, 6, d["ring_theta"], d["ring_shapes"], d["ring_solved"],
-                      d["ring_geometry"], d["rail_index"], d["journal_shapes"], d["journal_solved"],
-                      d["journal_points"], d["rigid_solved"])
+    nz = lin.mass.shape[0] - 6 - lin.m
+    ids, C, Ct, w0, _, levers = piece_rows(psi, lin.omega, nz, d["ring_theta"], d["ring_geometry"], d["rail_index"],
+                                           d["journal_points"])
+    E = d["piece_vectors"][:, ids]
+    return C @ E.T, Ct @ E.T, w0, levers
 
 
 def point_forces(lin: LinearRolling, t: float, x: np.ndarray, v: np.ndarray):
     """(L (k, n), g (k,), readings (wheels, 10)): the rows and point forces at (t, x, ẋ)."""
     d = lin.data
     psi_nominal = lin.psi0 + lin.omega * t
-    L, Lt, _, w0, _, levers = _kernel_rows(lin, psi_nominal + x[4])
-    g, _, _, readings = point_laws(L @ x, L @ v + Lt @ x + w0, t, psi_nominal, d["contact"], d["defect_v"],
-                                   d["defect_d"], d["irr_v"], d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"],
-                                   d["speed"], d["journal"], levers, d["anchor_velocity"])
+    L, Lt, w0, levers = rows(lin, psi_nominal + x[4])
+    k = L.shape[0]
+    g, readings = np.zeros(k), np.zeros((d["ring_theta"].shape[0], 10))
+    point_laws(L @ x, L @ v + Lt @ x + w0, t, psi_nominal, d["contact"], d["defect_v"], d["defect_d"], d["irr_v"],
+               d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"], levers,
+               d["anchor_velocity"], g, np.zeros((k, k)), np.zeros((k, k)), readings)
     return L, g, readings
 
 
@@ -283,7 +293,7 @@ def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, ch
     accel = vdot.copy()
     g = point_forces(lin, 0.0, x, v)[1].copy()
     nc = d["ring_theta"].shape[0]
-    nj = d["journal_shapes"].shape[0]
+    nj = d["journal_points"].shape[0]
     peak = np.zeros(nc)
     done = 0
     iterations = 0
@@ -296,8 +306,8 @@ def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, ch
         records, its, status = advance(
             steps, every, done, h, coefficients, x, v, vdot, accel, g, lin.omega,
             lin.psi0, m, d["solved_force"], d["solved_damping"], d["solved_stiffness"], d["unbalance_solved"],
-            d["ring_theta"], d["ring_shapes"], d["ring_solved"], d["ring_geometry"], d["rail_index"], d["journal_shapes"],
-            d["journal_solved"], d["journal_points"], d["rigid_solved"], d["contact"], d["defect_v"], d["defect_d"],
+            d["piece_shapes"], d["piece_solved"], d["piece_gram"], d["ring_theta"], d["ring_geometry"], d["rail_index"],
+            d["journal_points"], d["contact"], d["defect_v"], d["defect_d"],
             d["irr_v"], d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"],
             d["anchor_velocity"], 1e-8, 25, out_t, out_x, out_v, out_c, out_j, peak)
         iterations += its

@@ -60,54 +60,58 @@ def hermite(values, slopes, start, spacing, x, periodic):
 def creep_forces(load, xi, creep):
     """(T (3,), dT/dξ (3, 3), dT/dN (3,)) of Kalker's linear theory saturated after Shen, Hedrick
     and Elkins, as :meth:`mbs.creep.CreepLaw.forces`; creep = (G a₁b₁, C₁₁, C₂₂, C₂₃, C₃₃, μ, G)
-    with G the shear modulus and a₁b₁ the semi-axes' product at 1 N (a b grows as N^(2/3)). dT/dN
-    by a central difference (the law is a few flops)."""
+    with G the shear modulus and a₁b₁ the semi-axes' product at 1 N (a b grows as N^(2/3)).
+
+    With the linear forces ℓ = −K(N) ξ, their resultant F = |(ℓx, ℓy)|, u = F/(μN) and the
+    saturation s(u) = u − u²/3 + u³/27 (1 from u = 3), T = ε ℓ with ε = s/u; f₁₁, f₂₂ grow as
+    N^(2/3), f₂₃ as N and f₃₃ as N^(4/3), so dT/dN = ε dℓ/dN + ℓ (s′u − s)/u² du/dN."""
     T = np.zeros(3)
     dT = np.zeros((3, 3))
     dN = np.zeros(3)
     if load <= 0.0:
         return T, dT, dN
-    for sign in (1.0, -1.0, 0.0):
-        N = load * (1.0 + 1e-6 * sign)
-        shear_ab = creep[0] * N ** (2.0 / 3.0)  # G a b
-        area = shear_ab / creep[6]  # a b
-        f11 = shear_ab * creep[1]
-        f22 = shear_ab * creep[2]
-        f23 = shear_ab * np.sqrt(area) * creep[3]
-        f33 = shear_ab * area * creep[4]
-        lin0 = -f11 * xi[0]
-        lin1 = -f22 * xi[1] - f23 * xi[2]
-        lin2 = f23 * xi[1] - f33 * xi[2]
-        resultant = np.hypot(lin0, lin1)
-        limit = creep[5] * N
-        u = resultant / limit
-        if u < 1e-12:
-            eps, deps = 1.0, 0.0
-        else:
-            if u < 3.0:
-                g = limit * (u - u * u / 3.0 + u ** 3 / 27.0)
-                dg = 1.0 - 2.0 * u / 3.0 + u * u / 9.0
-            else:
-                g, dg = limit, 0.0
-            eps = g / resultant
-            deps = (dg - eps) / resultant
-        if sign != 0.0:
-            dN[0] += sign * eps * lin0
-            dN[1] += sign * eps * lin1
-            dN[2] += sign * eps * lin2
-            continue
-        T[0], T[1], T[2] = eps * lin0, eps * lin1, eps * lin2
-        Kd = np.array([[-f11, 0.0, 0.0], [0.0, -f22, -f23], [0.0, f23, -f33]])  # d(linear)/dξ
-        if u >= 1e-12:
-            dres = (lin0 * Kd[0] + lin1 * Kd[1]) / resultant
-        else:
-            dres = np.zeros(3)
-        lin = np.array([lin0, lin1, lin2])
-        for a in range(3):
-            for b in range(3):
-                dT[a, b] = eps * Kd[a, b] + lin[a] * deps * dres[b]
-    for a in range(3):
-        dN[a] /= 2e-6 * load
+    shear_ab = creep[0] * load ** (2.0 / 3.0)  # G a b
+    area = shear_ab / creep[6]  # a b
+    f11 = shear_ab * creep[1]
+    f22 = shear_ab * creep[2]
+    f23 = shear_ab * np.sqrt(area) * creep[3]
+    f33 = shear_ab * area * creep[4]
+    l0 = -f11 * xi[0]
+    l1 = -f22 * xi[1] - f23 * xi[2]
+    l2 = f23 * xi[1] - f33 * xi[2]
+    # dℓ/dN
+    d0 = (2.0 / 3.0) * l0 / load
+    d1 = (-(2.0 / 3.0) * f22 * xi[1] - f23 * xi[2]) / load
+    d2 = (f23 * xi[1] - (4.0 / 3.0) * f33 * xi[2]) / load
+    resultant = np.hypot(l0, l1)
+    limit = creep[5] * load
+    u = resultant / limit
+    K = ((-f11, 0.0, 0.0), (0.0, -f22, -f23), (0.0, f23, -f33))  # dℓ/dξ
+    if u < 1e-12:
+        T[0], T[1], T[2] = l0, l1, l2
+        for i in range(3):
+            for j in range(3):
+                dT[i, j] = K[i][j]
+        dN[0], dN[1], dN[2] = d0, d1, d2
+        return T, dT, dN
+    if u < 3.0:
+        sat = u - u * u / 3.0 + u ** 3 / 27.0
+        slope = 1.0 - 2.0 * u / 3.0 + u * u / 9.0
+    else:
+        sat, slope = 1.0, 0.0
+    eps = sat / u
+    deps_du = (slope * u - sat) / (u * u)
+    # ε by ξ: dε/dξ = dε/du du/dF dF/dξ, du/dF = 1/(μN)
+    dF = np.array([(l0 * K[0][j] + l1 * K[1][j]) / resultant for j in range(3)])
+    lin = (l0, l1, l2)
+    for i in range(3):
+        for j in range(3):
+            dT[i, j] = eps * K[i][j] + lin[i] * deps_du * dF[j] / limit
+    du_dN = ((l0 * d0 + l1 * d1) / resultant) / limit - u / load
+    deriv = (d0, d1, d2)
+    for i in range(3):
+        T[i] = eps * lin[i]
+        dN[i] = eps * deriv[i] + lin[i] * deps_du * du_dN
     return T, dT, dN
 
 
@@ -133,119 +137,118 @@ def _wrap(angle):
 
 
 @njit(cache=True)
-def build_rows(psi, omega, m, n, e0, ring_theta, ring_shapes, ring_solved, ring_geometry, rail_index,
-               journal_shapes, journal_solved, journal_points, rigid_solved):
-    """The rows at spin angle ψ: L (k, n), L̃ (k, n), Y = (S⁻¹ Lᵀ)ᵀ (k, n), w₀ (k,), the contact
-    angles θ_c (wheels,) and the journals' inertial lever X (journals, 3).
+def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points):
+    """The rows at spin angle ψ as combinations of pieces: (ids (a,), C (k, a), C̃ (k, a), w₀ (k,),
+    contact angles θ_c (wheels,), journals' inertial levers X (journals, 3)), with L = C Eᵀ and
+    L̃ = C̃ Eᵀ over the active pieces' vectors E (n, a) (see :func:`piece_vectors`).
 
-    ``e0`` is the first elastic coordinate (6); ``ring_solved`` (wheels, r, 3, n) and
-    ``journal_solved`` (journals, 3, n) hold S⁻¹ of the elastic parts of the body-frame component
-    rows, ``rigid_solved`` (n, n) is S⁻ᵀ: its row i is S⁻¹ eᵢ (rows of r, φ and the track give the
-    rigid parts);
-    ``ring_geometry`` (wheels, 2) the ring's (y, R)."""
+    Slots: 0-5 the unit vectors of r and φ, then one per wheel for its rail coordinate, then per
+    wheel the body components x, y, z of the two ring nodes around θ_c, then per journal its
+    three components."""
     nc = ring_theta.shape[0]
-    nj = journal_shapes.shape[0]
+    r = ring_theta.shape[1]
+    nj = journal_points.shape[0]
     k = ROWS_PER_CONTACT * nc + 1 + ROWS_PER_JOURNAL * nj
-    L = np.zeros((k, n))
-    Lt = np.zeros((k, n))
-    Y = np.zeros((k, n))
+    a = 6 + nc + 6 * nc + 3 * nj
+    rigid = 6 + nz
+    ids = np.zeros(a, dtype=np.int64)
+    C = np.zeros((k, a))
+    Ct = np.zeros((k, a))
     w0 = np.zeros(k)
     c, s = np.cos(psi), np.sin(psi)
+    for i in range(6):
+        ids[i] = i
     thetas = np.zeros(nc)
     for ci in range(nc):
         theta = _wrap(np.pi - psi)
         thetas[ci] = theta
-        a, b, wa, wb = _ring_weights(ring_theta[ci], theta)
+        na, nb, wa, wb = _ring_weights(ring_theta[ci], theta)
         y, R = ring_geometry[ci, 0], ring_geometry[ci, 1]
-        base = ROWS_PER_CONTACT * ci
-        rn, rx, ry, rs = base, base + 1, base + 2, base + 3
-        # elastic parts: (A Φ_c)_x = c Φx + s Φz, (A Φ_c)_y = Φy, (A Φ_c)_z = −s Φx + c Φz
-        for j in range(m):
-            px = wa * ring_shapes[ci, a, 0, j] + wb * ring_shapes[ci, b, 0, j]
-            py = wa * ring_shapes[ci, a, 1, j] + wb * ring_shapes[ci, b, 1, j]
-            pz = wa * ring_shapes[ci, a, 2, j] + wb * ring_shapes[ci, b, 2, j]
-            L[rx, e0 + j] = c * px + s * pz
-            L[ry, e0 + j] = py
-            L[rn, e0 + j] = -s * px + c * pz
-            # convective velocity Ω e_y × (A Φ q): x gets Ω (AΦq)_z
-            Lt[rx, e0 + j] = omega * L[rn, e0 + j]
-        for j in range(n):
-            sx = wa * ring_solved[ci, a, 0, j] + wb * ring_solved[ci, b, 0, j]
-            sy = wa * ring_solved[ci, a, 1, j] + wb * ring_solved[ci, b, 1, j]
-            sz = wa * ring_solved[ci, a, 2, j] + wb * ring_solved[ci, b, 2, j]
-            Y[rx, j] = c * sx + s * sz
-            Y[ry, j] = sy
-            Y[rn, j] = -s * sx + c * sz
+        rn, rx, ry, rs = 4 * ci, 4 * ci + 1, 4 * ci + 2, 4 * ci + 3
+        rail_slot = 6 + ci
+        if rail_index[ci] >= 0:
+            ids[rail_slot] = 6 + rail_index[ci]  # rigid pieces: r, φ, then the track coordinates
+            C[rn, rail_slot] = -1.0
+        base = 6 + nc + 6 * ci
+        for node, weight, offset in ((na, wa, 0), (nb, wb, 3)):
+            for comp in range(3):
+                ids[base + offset + comp] = rigid + (ci * r + node) * 3 + comp
+            # (A Φ)_x = c Φx + s Φz, (A Φ)_y = Φy, (A Φ)_z = −s Φx + c Φz
+            C[rx, base + offset] = c * weight
+            C[rx, base + offset + 2] = s * weight
+            C[ry, base + offset + 1] = weight
+            C[rn, base + offset] = -s * weight
+            C[rn, base + offset + 2] = c * weight
+            # convective velocity Ω e_y × (A Φ q): the longitudinal row gets Ω (A Φ q)_z
+            Ct[rx, base + offset] = -omega * s * weight
+            Ct[rx, base + offset + 2] = omega * c * weight
         # rigid parts, lever X = (0, y, −R): δp = δr + φ × X
-        L[rn, 2] = 1.0
-        L[rn, 3] = y
-        L[rx, 0] = 1.0
-        L[rx, 4] = -R
-        L[rx, 5] = -y
-        L[ry, 1] = 1.0
-        L[ry, 3] = R
-        L[rs, 5] = 1.0  # the spin creepage reads the yaw rate ...
-        Lt[rs, 3] = omega  # ... and the spin axis tilted by the roll
+        C[rn, 2] = 1.0
+        C[rn, 3] = y
+        C[rx, 0] = 1.0
+        C[rx, 4] = -R
+        C[rx, 5] = -y
+        C[ry, 1] = 1.0
+        C[ry, 3] = R
+        C[rs, 5] = 1.0  # the spin creepage reads the yaw rate ...
+        Ct[rs, 3] = omega  # ... and the spin axis tilted by the roll
         w0[rx] = -omega * R  # Ω e_y × X
-        if rail_index[ci] >= 0:
-            L[rn, rail_index[ci]] = -1.0
-        for row in (rn, rx, ry, rs):
-            for col in range(6):
-                if L[row, col] != 0.0:
-                    for j in range(n):
-                        Y[row, j] += L[row, col] * rigid_solved[col, j]
-        if rail_index[ci] >= 0:
-            for j in range(n):
-                Y[rn, j] -= rigid_solved[rail_index[ci], j]
-    # the defects' row: the spin-angle perturbation φ_y
     rp = ROWS_PER_CONTACT * nc
-    L[rp, 4] = 1.0
-    for j in range(n):
-        Y[rp, j] = rigid_solved[4, j]
+    C[rp, 4] = 1.0  # the defects' row: the spin-angle perturbation φ_y
     levers = np.zeros((nj, 3))
     for ji in range(nj):
         X = np.array([c * journal_points[ji, 0] + s * journal_points[ji, 2], journal_points[ji, 1],
                       -s * journal_points[ji, 0] + c * journal_points[ji, 2]])
         levers[ji] = X
-        # −X̃ rows: (φ × X)_x = X_z φ_y − X_y φ_z, (φ × X)_y = −X_z φ_x + X_x φ_z, (φ × X)_z = X_y φ_x − X_x φ_y
+        # (φ × X)_x = X_z φ_y − X_y φ_z, (φ × X)_y = −X_z φ_x + X_x φ_z, (φ × X)_z = X_y φ_x − X_x φ_y
         rot = np.array([[0.0, X[2], -X[1]], [-X[2], 0.0, X[0]], [X[1], -X[0], 0.0]])
-        base = rp + 1 + ROWS_PER_JOURNAL * ji
+        row = rp + 1 + 3 * ji
+        slot = 6 + 7 * nc + 3 * ji
         for comp in range(3):
-            row = base + comp
-            L[row, comp] = 1.0
-            for a in range(3):
-                L[row, 3 + a] = rot[comp, a]
-        for j in range(m):
-            px, py, pz = journal_shapes[ji, 0, j], journal_shapes[ji, 1, j], journal_shapes[ji, 2, j]
-            ax = c * px + s * pz
-            az = -s * px + c * pz
-            L[base, e0 + j] = ax
-            L[base + 1, e0 + j] = py
-            L[base + 2, e0 + j] = az
-            Lt[base, e0 + j] = omega * az
-            Lt[base + 2, e0 + j] = -omega * ax
-        for j in range(n):
-            sx, sy, sz = journal_solved[ji, 0, j], journal_solved[ji, 1, j], journal_solved[ji, 2, j]
-            Y[base, j] = c * sx + s * sz
-            Y[base + 1, j] = sy
-            Y[base + 2, j] = -s * sx + c * sz
-        for comp in range(3):
-            row = base + comp
-            for col in range(6):
-                if L[row, col] != 0.0:
-                    for j in range(n):
-                        Y[row, j] += L[row, col] * rigid_solved[col, j]
-        # Ω e_y × X
-        w0[base] = omega * X[2]
-        w0[base + 2] = -omega * X[0]
-    return L, Lt, Y, w0, thetas, levers
+            ids[slot + comp] = rigid + nc * r * 3 + 3 * ji + comp
+            C[row + comp, comp] = 1.0
+            for b in range(3):
+                C[row + comp, 3 + b] = rot[comp, b]
+        C[row, slot] = c
+        C[row, slot + 2] = s
+        C[row + 1, slot + 1] = 1.0
+        C[row + 2, slot] = -s
+        C[row + 2, slot + 2] = c
+        Ct[row, slot] = -omega * s
+        Ct[row, slot + 2] = omega * c
+        Ct[row + 2, slot] = -omega * c
+        Ct[row + 2, slot + 2] = -omega * s
+        w0[row] = omega * X[2]  # Ω e_y × X
+        w0[row + 2] = -omega * X[0]
+    return ids, C, Ct, w0, thetas, levers
+
+
+@njit(cache=True, fastmath=True)
+def piece_dots(ids, vector, m, nz, piece_shapes):
+    """(a,) Eᵀ vector over the active pieces: rigid pieces read their coordinate, elastic ones
+    dot their shape (piece_shapes (pieces − 6 − n_z, m)) with the elastic coordinates."""
+    out = np.zeros(ids.size)
+    rigid = 6 + nz
+    for i in range(ids.size):
+        p = ids[i]
+        if p < 6:
+            out[i] = vector[p]
+        elif p < rigid:
+            out[i] = vector[6 + m + p - 6]
+        else:
+            acc = 0.0
+            for j in range(m):
+                acc += piece_shapes[p - rigid, j] * vector[6 + j]
+            out[i] = acc
+    return out
 
 
 @njit(cache=True)
 def point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on,
-               speed, journal, journal_levers, anchor_velocity):
+               speed, journal, journal_levers, anchor_velocity, g, Gu, Gw, readings):
     """The point forces g (k,) of the rows' positions u and velocities w, their derivatives
-    Φ_u, Φ_w (k, k), and the readings: per wheel (N, δ, θ_c, x, ξx, ξy, φ, Fx, Fy, Mz).
+    Φ_u, Φ_w (k, k), and the readings: per wheel (N, δ, θ_c, x, ξx, ξy, φ, Fx, Fy, Mz), written
+    into the given arrays (a step calls this a few times: no allocation here).
 
     contact (wheels, 3): C_H, has-defect flag, has-irregularity flag; irr_grid (wheels, 2): start,
     spacing; creep (wheels, 7) see :func:`creep_forces`; journal (journals, 4, 3): stiffness,
@@ -253,10 +256,10 @@ def point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, 
     nc = contact.shape[0]
     nj = journal.shape[0]
     k = u.size
-    g = np.zeros(k)
-    Gu = np.zeros((k, k))
-    Gw = np.zeros((k, k))
-    readings = np.zeros((nc, 10))
+    g[:] = 0.0
+    Gu[:] = 0.0
+    Gw[:] = 0.0
+    readings[:] = 0.0
     rp = ROWS_PER_CONTACT * nc
     for ci in range(nc):
         rn, rx, ry, rs = 4 * ci, 4 * ci + 1, 4 * ci + 2, 4 * ci + 3
@@ -273,36 +276,32 @@ def point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, 
             root = np.sqrt(delta)
             N = contact[ci, 0] * delta * root
             stiff = 1.5 * contact[ci, 0] * root
-        # dN/du over the rows it reads: the normal row, the longitudinal (irregularity) and φ_y (defect)
-        dN = np.zeros(k)
-        dN[rn] = -stiff
-        dN[rx] = stiff * deta
-        dN[rp] = -stiff * dr_dtheta
+        # dN/du over the three rows it reads: the normal row, the longitudinal (irregularity)
+        # and φ_y (defect)
+        reads = (rn, rx, rp)
+        dN = (-stiff, stiff * deta, -stiff * dr_dtheta)
         g[rn] = N
         g[rx] = -N * deta
         g[rp] += N * dr_dtheta
-        for col in range(k):
-            Gu[rn, col] = dN[col]
-            Gu[rx, col] = -deta * dN[col]
-            Gu[rp, col] += dr_dtheta * dN[col]
-        xi = np.array([w[rx], w[ry], w[rs]]) / speed if creep_on else np.zeros(3)
-        T = np.zeros(3)
-        if creep_on and N > 0.0:
-            T, dT, dTdN = creep_forces(N, xi, creep[ci])
-            rows = (rx, ry, rs)
-            for a in range(3):
-                g[rows[a]] += T[a]
-                for col in range(k):
-                    Gu[rows[a], col] += dTdN[a] * dN[col]
-                for b in range(3):
-                    Gw[rows[a], rows[b]] += dT[a, b] / speed
+        for a in range(3):
+            Gu[rn, reads[a]] += dN[a]
+            Gu[rx, reads[a]] += -deta * dN[a]
+            Gu[rp, reads[a]] += dr_dtheta * dN[a]
         readings[ci, 0] = N
         readings[ci, 1] = delta
         readings[ci, 2] = theta
         readings[ci, 3] = u[rx]
-        if N > 0.0:  # as the full model: no creepages where the wheel is off the rail
-            readings[ci, 4:7] = xi
-            readings[ci, 7:10] = T
+        if creep_on and N > 0.0:  # as the full model: no creepages where the wheel is off the rail
+            xi = np.array([w[rx] / speed, w[ry] / speed, w[rs] / speed])
+            T, dT, dTdN = creep_forces(N, xi, creep[ci])
+            rows = (rx, ry, rs)
+            for a in range(3):
+                g[rows[a]] += T[a]
+                for b in range(3):
+                    Gu[rows[a], reads[b]] += dTdN[a] * dN[b]
+                    Gw[rows[a], rows[b]] += dT[a, b] / speed
+                readings[ci, 4 + a] = xi[a]
+                readings[ci, 7 + a] = T[a]
     for ji in range(nj):
         base = rp + 1 + 3 * ji
         for comp in range(3):
@@ -317,26 +316,6 @@ def point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, 
 
 
 @njit(cache=True, fastmath=True)
-def _dot_rows(A, B):
-    """A Bᵀ for row-major A (k, n), B (k', n); rows of A that are zero are skipped."""
-    out = np.zeros((A.shape[0], B.shape[0]))
-    for i in range(A.shape[0]):
-        empty = True
-        for p in range(A.shape[1]):
-            if A[i, p] != 0.0:
-                empty = False
-                break
-        if empty:
-            continue
-        for j in range(B.shape[0]):
-            acc = 0.0
-            for p in range(A.shape[1]):
-                acc += A[i, p] * B[j, p]
-            out[i, j] = acc
-    return out
-
-
-@njit(cache=True, fastmath=True)
 def _matvec(A, x, out, accumulate):
     """out (+)= A x with loops: the BLAS call costs more than the product at these sizes."""
     for i in range(A.shape[0]):
@@ -346,25 +325,26 @@ def _matvec(A, x, out, accumulate):
         out[i] = out[i] + acc if accumulate else acc
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def _solve_small(J, b):
-    """x with J x = b, Gaussian elimination with partial pivoting, J and b overwritten."""
+    """x with J x = b by Gaussian elimination, J and b overwritten; (x, False) for a singular J.
+
+    The Newton matrices here are the identity plus terms of order h γ (creep damping) and h² β'
+    (contact stiffness) over the wheelset's masses, far below one, so no pivoting is needed;
+    a pivot below 1e-3 of its row's largest entry is refused rather than trusted."""
     k = b.size
     for col in range(k):
-        pivot = col
-        for row in range(col + 1, k):
-            if abs(J[row, col]) > abs(J[pivot, col]):
-                pivot = row
-        if J[pivot, col] == 0.0:
+        pivot = J[col, col]
+        largest = 0.0
+        for j in range(col, k):
+            largest = max(largest, abs(J[col, j]))
+        if not abs(pivot) > 1e-3 * largest:
             return b, False
-        if pivot != col:
-            for j in range(k):
-                J[col, j], J[pivot, j] = J[pivot, j], J[col, j]
-            b[col], b[pivot] = b[pivot], b[col]
+        inverse = 1.0 / pivot
         for row in range(col + 1, k):
-            f = J[row, col] / J[col, col]
+            f = J[row, col] * inverse
             if f != 0.0:
-                for j in range(col, k):
+                for j in range(col + 1, k):
                     J[row, j] -= f * J[col, j]
                 b[row] -= f * b[col]
     for row in range(k - 1, -1, -1):
@@ -377,58 +357,84 @@ def _solve_small(J, b):
 
 @njit(cache=True)
 def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, accel, g, omega, psi0, m,
-            solved_force, solved_damping, solved_stiffness, unbalance_solved,
-            ring_theta, ring_shapes, ring_solved, ring_geometry, rail_index, journal_shapes, journal_solved,
-            journal_points, rigid_solved, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on,
-            speed, journal, anchor_velocity, rtol, max_iter,
+            solved_force, solved_damping, solved_stiffness, unbalance_solved, piece_shapes, piece_solved, piece_gram,
+            ring_theta, ring_geometry, rail_index, journal_points, contact, defect_v, defect_d, irr_v, irr_d,
+            irr_grid, creep, creep_on, speed, journal, anchor_velocity, rtol, max_iter,
             out_t, out_x, out_v, out_contact, out_journal, peak):
-    """Advance ``n_steps`` steps of h (s) from t = first_step h, in place on x, v, v̇, a and g; record every
-    ``record_every``-th step into the out arrays (from row 0). Returns (records, Newton
+    """Advance ``n_steps`` steps of h (s) from t = first_step h, in place on x, v, v̇, a and g; record
+    every ``record_every``-th step into the out arrays (from row 0). ``piece_solved`` (pieces, n)
+    holds S⁻¹ E_p and ``piece_gram`` (pieces, pieces) E_pᵀ S⁻¹ E_q for every piece, so a step
+    gathers what its active pieces need instead of forming S⁻¹ Lᵀ. Returns (records, Newton
     iterations, status): status 0, or the step (1-based) whose Newton iteration failed."""
     am, af, beta, gamma = coefficients[0], coefficients[1], coefficients[2], coefficients[3]
     n = x.size
+    nz = n - 6 - m
     ratio = (1 - af) / (1 - am)
     cx = h * h * beta * ratio
     cv = h * gamma
-    e0 = 6
     records = 0
     iterations = 0
     nc = ring_theta.shape[0]
-    nj = journal_shapes.shape[0]
+    nj = journal_points.shape[0]
+    rp = ROWS_PER_CONTACT * nc
+    k = rp + 1 + ROWS_PER_JOURNAL * nj
+    A0 = np.empty(n)
+    tmp = np.empty(n)
+    law, Gu, Gw = np.zeros(k), np.zeros((k, k)), np.zeros((k, k))
+    readings = np.zeros((nc, 10))
+    J = np.zeros((k, k))
     for step in range(1, n_steps + 1):
         t = (first_step + step) * h  # as the full model's t: a count of steps times h
         base_a = (af * vdot - am * accel) / (1 - am)
         X0 = x + h * v + h * h * (0.5 - beta) * accel + h * h * beta * base_a
         V0 = v + h * (1 - gamma) * accel
-        # A0 = S⁻¹ (f₀ + f_u − C V₀ − K X₀)
         psi_nominal = psi0 + omega * t
         psi = psi_nominal + X0[4]
-        A0 = np.empty(n)
+        # A0 = S⁻¹ (f₀ + f_u − C V₀ − K X₀), f_u the unbalance Ω² A c_radial turning with the body
         _matvec(solved_damping, V0, A0, False)
-        tmp = np.empty(n)
         _matvec(solved_stiffness, X0, tmp, False)
-        for j in range(n):
-            A0[j] = solved_force[j] - A0[j] - tmp[j]
         cu, su = np.cos(psi), np.sin(psi)
-        # the unbalance m e Ω² turning with the body: Ω² A c_radial
         for j in range(n):
-            A0[j] += cu * unbalance_solved[0, j] + su * unbalance_solved[1, j]
-        L, Lt, Y, w_const, thetas, levers = build_rows(psi, omega, m, n, e0, ring_theta, ring_shapes, ring_solved,
-                                                       ring_geometry, rail_index, journal_shapes, journal_solved,
-                                                       journal_points, rigid_solved)
-        k = L.shape[0]
-        Z = _dot_rows(L, Y)
-        Zt = _dot_rows(Lt, Y)
-        LX0, LA0, LV0, LtX0, LtA0 = np.empty(k), np.empty(k), np.empty(k), np.empty(k), np.empty(k)
-        _matvec(L, X0, LX0, False)
-        _matvec(L, A0, LA0, False)
-        _matvec(L, V0, LV0, False)
-        _matvec(Lt, X0, LtX0, False)
-        _matvec(Lt, A0, LtA0, False)
-        u0 = LX0 + cx * LA0
-        wv0 = LV0 + LtX0 + w_const + cv * LA0 + cx * LtA0
-        Zu = cx * Z
-        Zw = cv * Z + cx * Zt
+            A0[j] = solved_force[j] - A0[j] - tmp[j] + cu * unbalance_solved[0, j] + su * unbalance_solved[1, j]
+        ids, C, Ct, w_const, thetas, levers = piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index,
+                                                         journal_points)
+        a = ids.size
+        eX = piece_dots(ids, X0, m, nz, piece_shapes)
+        eA = piece_dots(ids, A0, m, nz, piece_shapes)
+        eV = piece_dots(ids, V0, m, nz, piece_shapes)
+        # H = G_a Cᵀ over the active pieces, then Z = C H and Z̃ = C̃ H
+        H = np.zeros((a, k))
+        for col in range(k):
+            for q in range(a):
+                cq = C[col, q]
+                if cq != 0.0:
+                    for p in range(a):
+                        H[p, col] += piece_gram[ids[p], ids[q]] * cq
+        Zu = np.zeros((k, k))
+        Zw = np.zeros((k, k))
+        u0 = np.zeros(k)
+        wv0 = np.zeros(k)
+        for row in range(k):
+            acc_x = acc_a = acc_v = acc_tx = acc_ta = 0.0
+            for p in range(a):
+                cp, ctp = C[row, p], Ct[row, p]
+                if cp != 0.0:
+                    acc_x += cp * eX[p]
+                    acc_a += cp * eA[p]
+                    acc_v += cp * eV[p]
+                    for col in range(k):
+                        Zu[row, col] += cp * H[p, col]
+                if ctp != 0.0:
+                    acc_tx += ctp * eX[p]
+                    acc_ta += ctp * eA[p]
+                    for col in range(k):
+                        Zw[row, col] += ctp * H[p, col]
+            u0[row] = acc_x + cx * acc_a
+            wv0[row] = acc_v + acc_tx + w_const[row] + cv * acc_a + cx * acc_ta
+        for row in range(k):
+            for col in range(k):
+                Zw[row, col] = cv * Zu[row, col] + cx * Zw[row, col]
+                Zu[row, col] *= cx
         converged = False
         u, w = np.empty(k), np.empty(k)
         for it in range(max_iter):
@@ -437,20 +443,20 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             w[:] = wv0
             _matvec(Zu, g, u, True)
             _matvec(Zw, g, w, True)
-            law, Gu, Gw, readings = point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d,
-                                               irr_grid, creep, creep_on, speed, journal, levers, anchor_velocity)
+            point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on,
+                       speed, journal, levers, anchor_velocity, law, Gu, Gw, readings)
             # J = I − Φ_u Zu − Φ_w Zw, over the few non-zero law derivatives
-            J = np.zeros((k, k))
+            J[:] = 0.0
             for i in range(k):
                 J[i, i] = 1.0
                 for p in range(k):
-                    a, b = Gu[i, p], Gw[i, p]
-                    if a != 0.0:
+                    du, dw = Gu[i, p], Gw[i, p]
+                    if du != 0.0:
                         for j in range(k):
-                            J[i, j] -= a * Zu[p, j]
-                    if b != 0.0:
+                            J[i, j] -= du * Zu[p, j]
+                    if dw != 0.0:
                         for j in range(k):
-                            J[i, j] -= b * Zw[p, j]
+                            J[i, j] -= dw * Zw[p, j]
             dg, ok_solve = _solve_small(J, law - g)
             if not ok_solve:
                 return records, iterations, step
@@ -467,16 +473,19 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
                 break
         if not converged:
             return records, iterations, step
-        A = A0.copy()
-        for i in range(k):
-            if g[i] != 0.0:
+        # A = A0 + S⁻¹ Lᵀ g = A0 + Σ_p (Cᵀ g)_p S⁻¹ E_p
+        for p in range(a):
+            weight = 0.0
+            for row in range(k):
+                weight += C[row, p] * g[row]
+            if weight != 0.0:
                 for j in range(n):
-                    A[j] += g[i] * Y[i, j]
-        a_new = base_a + ratio * A
-        x[:] = X0 + cx * A
-        v[:] = V0 + cv * A
-        vdot[:] = A
-        accel[:] = a_new
+                    A0[j] += weight * piece_solved[ids[p], j]
+        for j in range(n):
+            x[j] = X0[j] + cx * A0[j]
+            v[j] = V0[j] + cv * A0[j]
+            vdot[j] = A0[j]
+            accel[j] = base_a[j] + ratio * A0[j]
         # the readings of the last iteration stand for the converged step (within the Newton tolerance)
         for ci in range(nc):
             peak[ci] = max(peak[ci], readings[ci, 0])
@@ -485,7 +494,6 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             out_x[records] = x
             out_v[records] = v
             out_contact[records] = readings
-            rp = ROWS_PER_CONTACT * nc
             for ji in range(nj):
                 for comp in range(3):
                     out_journal[records, ji, comp] = law[rp + 1 + 3 * ji + comp]

@@ -60,8 +60,9 @@ def test_hermite_is_clamped_outside_an_open_table():
 
 
 def test_small_solve_is_lapack():
+    """On matrices like the Newton matrices (the identity plus small terms); a zero pivot is refused."""
     rng = np.random.default_rng(1)
-    J = rng.standard_normal((15, 15)) + 5 * np.eye(15)
+    J = np.eye(15) + 0.1 * rng.standard_normal((15, 15))
     b = rng.standard_normal(15)
     x, ok = _solve_small(J.copy(), b.copy())
     assert ok and np.allclose(x, np.linalg.solve(J, b), rtol=1e-12, atol=1e-12)
