@@ -437,6 +437,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
                 Zu[row, col] *= cx
         converged = False
         u, w = np.empty(k), np.empty(k)
+        previous_size = 1.0
         for it in range(max_iter):
             iterations += 1
             u[:] = u0
@@ -464,11 +465,18 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             scale = 0.0
             for i in range(k):
                 scale = max(scale, abs(g[i]))
-            ok = True
+            # the error left after this correction: the correction itself on the first iteration;
+            # then, from the observed contraction rate ρ = |δ_i| / |δ_(i-1)| (scaled maxima), the
+            # estimate ρ/(1 − ρ) |δ_i| of the corrections still to come (as DASSL's Newton test)
+            size = 0.0
             for i in range(k):
-                if abs(dg[i]) > rtol * (abs(g[i]) + 1e-3 * scale) + 1e-9:
-                    ok = False
-            if ok:
+                size = max(size, abs(dg[i]) / (rtol * (abs(g[i]) + 1e-3 * scale) + 1e-9))
+            factor = 1.0
+            if it > 0:
+                rate = size / max(previous_size, 1e-300)
+                factor = rate / (1.0 - rate) if rate < 0.9 else 1e300
+            previous_size = size
+            if (it == 0 and size <= 1.0) or (it > 0 and size * factor <= 1.0):
                 converged = True
                 break
         if not converged:
