@@ -10,24 +10,10 @@ from .errors import InputError
 
 
 def parse_speeds(text: str) -> "np.ndarray":  # noqa: F821
-    """``A:B:N`` → N speeds from A to B (rad/s), or a comma-separated list."""
-    import numpy as np
+    """``A:B:N`` → N speeds from A to B (rad/s), or a comma-separated list of ascending speeds."""
+    from .ranges import parse_grid
 
-    try:
-        if ":" in text:
-            a, b, n = text.split(":")
-            a, b, n = float(a), float(b), int(n)
-            if n < 1 or (n > 1 and not b > a) or a < 0:
-                raise ValueError
-            speeds = np.linspace(a, b, n)
-        else:
-            speeds = np.array([float(v) for v in text.split(",")])
-    except ValueError:
-        raise InputError(f"expected A:B:N (0 <= A < B, N >= 1) or a list of ascending speeds in rad/s, got {text!r}",
-                         "--speeds") from None
-    if speeds.size == 0 or np.any(speeds < 0) or np.any(np.diff(speeds) <= 0) or not np.all(np.isfinite(speeds)):
-        raise InputError(f"speeds must be ascending, finite and non-negative, got {text!r}", "--speeds")
-    return speeds
+    return parse_grid(text, "--speeds", "speeds", "rad/s", ascending=True)
 
 
 class StepProgress:
@@ -175,13 +161,9 @@ def _run_frf(args: argparse.Namespace) -> int:
 
     from .io import atomic_path, write_json
 
-    try:
-        a, b, n = args.freqs.split(":")
-        freqs = np.linspace(float(a), float(b), int(n))
-        if not (0 < float(a) < float(b) and int(n) >= 2):
-            raise ValueError
-    except ValueError:
-        raise InputError(f"expected A:B:N with 0 < A < B and N >= 2 (Hz), got {args.freqs!r}", "--freqs") from None
+    from .ranges import parse_grid
+
+    freqs = parse_grid(args.freqs, "--freqs", "frequencies", "Hz", lowest_allowed=False, lists=False, at_least=2)
     scenario = read_scenario(args.scenario)
     body = load_body(args.body, scenario.modes)
     wm, state = steady_rolling(build_model(body, scenario), scenario.speed)

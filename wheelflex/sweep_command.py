@@ -9,21 +9,13 @@ import numpy as np
 from .errors import InputError
 
 
-def parse_values(text: str, option: str, scale: float = 1.0, allow_zero: bool = False) -> list[float]:
-    """A comma-separated list of numbers (``100,200,300``) or ``A:B:N``."""
-    try:
-        if ":" in text:
-            a, b, n = text.split(":")
-            values = list(np.linspace(float(a), float(b), int(n)))
-        else:
-            values = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise InputError(f"expected numbers separated by commas or A:B:N, got {text!r}", option) from None
-    if not values or any(not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero) for v in values):
-        raise InputError(f"expected {'non-negative' if allow_zero else 'positive'} numbers, got {text!r}", option)
-    if len(set(values)) != len(values):
-        raise InputError(f"repeated values in {text!r}", option)
-    return [v * scale for v in values]
+def parse_values(text: str, option: str, scale: float = 1.0, allow_zero: bool = False, what: str = "values",
+                 unit: str = "") -> list[float]:
+    """A comma-separated list of numbers (``100,200,300``) or ``A:B:N``, times ``scale``."""
+    from .ranges import parse_grid
+
+    values = parse_grid(text, option, what, unit, lowest_allowed=allow_zero)
+    return [float(v) * scale for v in values]
 
 
 def add_sweep_command(sub) -> None:
@@ -47,8 +39,8 @@ def add_sweep_command(sub) -> None:
 def run_sweep_command(args) -> int:
     if args.workers < 1:
         raise InputError(f"must be at least 1, got {args.workers}", "--workers")
-    speeds = parse_values(args.speeds, "--speeds")
-    flats = parse_values(args.flat_lengths, "--flat-lengths", scale=1e-3, allow_zero=True)
+    speeds = parse_values(args.speeds, "--speeds", what="speeds", unit="km/h")
+    flats = parse_values(args.flat_lengths, "--flat-lengths", scale=1e-3, allow_zero=True, what="flat lengths", unit="mm")
     from mbs.sweep import run_sweep
 
     result = run_sweep(args.body, args.scenario, speeds, flats, args.output, args.scheduler, args.workers,
