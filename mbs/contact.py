@@ -176,9 +176,8 @@ class WheelRailContact:
         tangential, dF = self.creep.forces(N, creepages)
         f += S.T @ tangential  # the power F · (S v)
         dfdv = S.T @ dF @ S / V
-        # the creep forces follow N: ∂F/∂N by a central difference (the law is a few flops)
-        dN = 1e-6 * N
-        dF_dN = (self.creep.forces(N + dN, creepages)[0] - self.creep.forces(N - dN, creepages)[0]) / (2 * dN)
+        # the creep forces follow N
+        dF_dN = self.creep.load_derivative(N, creepages)
         dfdx += np.outer(S.T @ dF_dN, stiffness * grad)
         self.last = ContactReading(N, delta, g.theta, g.x, tuple(creepages), tuple(tangential))
         return f, dfdv, dfdx

@@ -206,3 +206,27 @@ class CreepLaw:
         deps = (dg - eps) / resultant  # dε/dF
         dresultant = (linear[0] * -K[0] + linear[1] * -K[1]) / resultant  # dF/dξ (3,)
         return eps * linear, eps * -K + np.outer(linear, deps * dresultant)
+
+    def load_derivative(self, load: float, creepages: np.ndarray) -> np.ndarray:
+        """(3,) d(Fx, Fy, Mz)/dN at the normal load N (N) and fixed creepages: f₁₁, f₂₂ grow as
+        N^(2/3), f₂₃ as N and f₃₃ as N^(4/3) (the patch area a b as N^(2/3)), and the saturation
+        reads u = F/(μN), so dT/dN = ε dℓ/dN + ℓ (dε/du) du/dN with ℓ the linear forces,
+        ε = s(u)/u. Zero without load."""
+        if load <= 0.0:
+            return np.zeros(3)
+        K = self.kalker_matrix(load)
+        xi = np.asarray(creepages, float)
+        linear = -K @ xi
+        growth = np.array([[2.0 / 3.0, 0.0, 0.0], [0.0, 2.0 / 3.0, 1.0], [0.0, 1.0, 4.0 / 3.0]])
+        dlinear = -(growth * K) @ xi / load
+        resultant = float(np.hypot(linear[0], linear[1]))
+        limit = self.friction * load
+        u = resultant / limit
+        if u < 1e-12:
+            return dlinear
+        if u < 3.0:
+            sat, slope = u - u * u / 3.0 + u ** 3 / 27.0, 1.0 - 2.0 * u / 3.0 + u * u / 9.0
+        else:
+            sat, slope = 1.0, 0.0
+        du_dN = (linear[0] * dlinear[0] + linear[1] * dlinear[1]) / resultant / limit - u / load
+        return sat / u * dlinear + linear * (slope * u - sat) / (u * u) * du_dN

@@ -120,3 +120,16 @@ def test_saturated_curve_is_continuous_at_three_times_the_linear_limit():
     assert below[0][0] == pytest.approx(above[0][0], rel=1e-8)
     assert below[1][0, 0] == pytest.approx(0.0, abs=1e-6 * f11)
     assert LAW.forces(0.0, np.array([1e-3, 0, 0]))[0] == pytest.approx(np.zeros(3))
+
+
+@pytest.mark.parametrize("xi", [(1e-5, -2e-5, 0.01), (2e-3, 1e-3, 0.05), (0.02, -0.01, 0.2), (-3e-4, 0.0, 0.0)])
+def test_load_derivative_is_the_central_difference(xi):
+    """d(Fx, Fy, Mz)/dN, analytic, against a central difference of the law (linear, saturating and
+    saturated); zero without load."""
+    xi = np.array(xi)
+    N = 7.0e4
+    numeric = (LAW.forces(N + 1.0, xi)[0] - LAW.forces(N - 1.0, xi)[0]) / 2.0
+    analytic = LAW.load_derivative(N, xi)
+    assert np.abs(analytic - numeric).max() <= 1e-6 * max(np.abs(numeric).max(), 1e-12)
+    assert not LAW.load_derivative(0.0, xi).any()
+

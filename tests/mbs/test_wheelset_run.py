@@ -328,8 +328,10 @@ def test_linear_model_matches_the_full_model_on_a_flat_impact(body, tmp_path):
     """The wheelset linearised about steady rolling (run.model = "linear") against the full floating
     frame on the same 50 mm flat impact at 100 km/h (co-running track, creep forces), sample by sample.
     Measured at 10 ms: peaks within 2e-5, the normal force within 3e-4 of its peak and q within 3e-3
-    of its largest value; the longitudinal creep force, which the dropped couplings of the roll and
-    yaw rates touch, within 6.7 % of its rms (the largest local gap while the other wheel is off the rail)."""
+    of its largest value; the longitudinal creep force within 6.7 % of its rms. That gap is the
+    yaw: while the flat wheel is off the rail the body-frame yaw rates differ by about 3e-4 rad/s,
+    which at the wheels' 0.75 m lever is a creepage of 8e-6, about 240 N of creep force; the
+    linear model drops the couplings of the elastic velocities with the roll and yaw rates."""
     results = {}
     for model in ("full", "linear"):
         sc = dataclasses.replace(scenario(tmp_path, speed=100.0, duration=0.01, flat=0.05, centre=175.0), model=model)
