@@ -24,9 +24,12 @@ file and kernel as the full model:
   creep with the convective velocity Ω e_y × A Φ q of the turning deformation) and the journal
   springs through their rows.
 
-Dropped: terms of second order in (q, φ, φ̇) (the q-dependence of the inertia and the couplings
-of the elastic coordinates to the rigid roll and yaw rates), the products of inertia, and the
-irregularity's curvature in the Newton matrix (not in the residual). ``tests/mbs/test_linear_rolling.py``
+- the Coriolis couplings of the elastic velocities with the roll and yaw rates, which turn with
+  ψ between the body frame of q and the inertial frame of φ: four rows of the point-force solve.
+
+Dropped: terms of second order in (q, φ, φ̇) (the q-dependence of the inertia and of the
+couplings), the products of inertia, and the curvatures of the irregularity and the defects in
+the Newton matrix (not in the residual). ``tests/mbs/test_linear_rolling.py``
 compares the two models on the same flat impact.
 """
 
@@ -180,7 +183,10 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
             creep[i] = (shear * unit.a * unit.b, *law.coefficients, law.friction, shear)
     # the pieces the rows are made of: unit vectors of r, φ and the track, then the body-frame
     # components of every ring node and journal shape (see rolling_kernels.piece_rows)
-    elastic_pieces = np.concatenate([ring_shapes.reshape(-1, m), journal_shapes.reshape(-1, m)])
+    # the Coriolis couplings of the elastic velocities with the roll and yaw rates (body frame)
+    couplings = np.stack([terms.d_velocity[3, 6:], terms.d_velocity[5, 6:], terms.d_velocity[6:, 3],
+                          terms.d_velocity[6:, 5]])
+    elastic_pieces = np.concatenate([ring_shapes.reshape(-1, m), journal_shapes.reshape(-1, m), couplings])
     rigid = 6 + nz
     vectors = np.zeros((n, rigid + elastic_pieces.shape[0]))
     vectors[np.arange(6), np.arange(6)] = 1.0
@@ -233,26 +239,28 @@ def coordinates(lin: LinearRolling, state: State) -> tuple[np.ndarray, np.ndarra
 
 
 def rows(lin: LinearRolling, psi: float):
-    """(L (k, n), L̃ (k, n), w₀ (k,), levers (journals, 3)): the rows at spin angle ψ, dense."""
+    """(L (k, n), L̃ (k, n), L_apply (k, n), w₀ (k,), levers (journals, 3)): the rows at spin
+    angle ψ, dense: what the laws read, the convective part, and the directions the forces act along."""
     d = lin.data
     nz = lin.mass.shape[0] - 6 - lin.m
-    ids, C, Ct, w0, _, levers = piece_rows(psi, lin.omega, nz, d["ring_theta"], d["ring_geometry"], d["rail_index"],
-                                           d["journal_points"])
+    ids, C, Ct, Ca, w0, _, levers = piece_rows(psi, lin.omega, nz, d["ring_theta"], d["ring_geometry"],
+                                               d["rail_index"], d["journal_points"])
     E = d["piece_vectors"][:, ids]
-    return C @ E.T, Ct @ E.T, w0, levers
+    return C @ E.T, Ct @ E.T, Ca @ E.T, w0, levers
 
 
 def point_forces(lin: LinearRolling, t: float, x: np.ndarray, v: np.ndarray):
-    """(L (k, n), g (k,), readings (wheels, 10)): the rows and point forces at (t, x, ẋ)."""
+    """(L_apply (k, n), g (k,), readings (wheels, 10)): the directions and values of the point
+    forces at (t, x, ẋ), their generalised force Σ aₖ gₖ = L_applyᵀ g."""
     d = lin.data
     psi_nominal = lin.psi0 + lin.omega * t
-    L, Lt, w0, levers = rows(lin, psi_nominal + x[4])
+    L, Lt, La, w0, levers = rows(lin, psi_nominal + x[4])
     k = L.shape[0]
     g, readings = np.zeros(k), np.zeros((d["ring_theta"].shape[0], 10))
     point_laws(L @ x, L @ v + Lt @ x + w0, t, psi_nominal, d["contact"], d["defect_v"], d["defect_d"], d["irr_v"],
                d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"], levers,
                d["anchor_velocity"], g, np.zeros((k, k)), np.zeros((k, k)), readings)
-    return L, g, readings
+    return La, g, readings
 
 
 def acceleration(lin: LinearRolling, t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:

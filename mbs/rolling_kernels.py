@@ -5,9 +5,12 @@ M ẍ + C ẋ + K x = f₀ + f_u(ψ) + Σₖ lₖ(ψ) gₖ, with block-diagonal 
 track blocks are coupled only through the point forces), f_u the rotating force of the mass
 unbalance, and k point forces gₖ acting along rows lₖ (n,) that turn with the spin angle ψ: the
 normal, longitudinal, lateral and spin rows of each wheel's contact, the spin-angle row of the
-defects' radius slope, and the three directions of each journal's spring. Each law reads its
-row's position uₖ = lₖ·x and velocity wₖ = lₖ·ẋ + l̃ₖ·x + w₀ₖ (l̃ the convective velocity of an
-elastic displacement carried round by the spin).
+defects' radius slope, the three directions of each journal's spring, and four rows of the
+Coriolis couplings of the elastic velocities with the roll and yaw rates (which turn with ψ
+between the body frame of q and the inertial frame of φ). Each law reads its row's position
+uₖ = lₖ·x and velocity wₖ = lₖ·ẋ + l̃ₖ·x + w₀ₖ (l̃ the convective velocity of an elastic
+displacement carried round by the spin) and acts along lₖ, except the coupling rows, which read
+along one vector and act along another (the force along aₖ: Σₖ aₖ gₖ).
 
 A generalized-α step (the same scheme and coefficients as :mod:`mbs.integrator`) makes the step's
 acceleration A = S⁻¹ (f − C V₀ − K X₀) + Σₖ S⁻¹lₖ gₖ with the constant S = M + hγ C + h²β' K,
@@ -24,6 +27,9 @@ from numba import njit
 #: rows per wheel (normal, longitudinal, lateral, spin) and per journal (x, y, z)
 ROWS_PER_CONTACT = 4
 ROWS_PER_JOURNAL = 3
+#: the Coriolis coupling rows: elastic velocities on the roll and yaw moments, and the roll and
+#: yaw rates on the elastic coordinates
+COUPLING_ROWS = 4
 
 
 @njit(cache=True)
@@ -138,18 +144,20 @@ def _wrap(angle):
 
 @njit(cache=True)
 def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points):
-    """The rows at spin angle ψ as combinations of pieces: (ids (a,), C (k, a), C̃ (k, a), w₀ (k,),
-    contact angles θ_c (wheels,), journals' inertial levers X (journals, 3)), with L = C Eᵀ and
-    L̃ = C̃ Eᵀ over the active pieces' vectors E (n, a) (see :func:`piece_vectors`).
+    """The rows at spin angle ψ as combinations of pieces: (ids (a,), C (k, a), C̃ (k, a),
+    C_apply (k, a), w₀ (k,), contact angles θ_c (wheels,), journals' inertial levers X (journals, 3)),
+    with L = C Eᵀ (what the laws read), L̃ = C̃ Eᵀ and the directions the forces act along
+    C_apply Eᵀ, over the active pieces' vectors E (n, a).
 
     Slots: 0-5 the unit vectors of r and φ, then one per wheel for its rail coordinate, then per
     wheel the body components x, y, z of the two ring nodes around θ_c, then per journal its
-    three components."""
+    three components, then the four coupling vectors (the roll and yaw rows of the elastic
+    velocities' moment, and the elastic forces of a roll and a yaw rate, all in the body frame)."""
     nc = ring_theta.shape[0]
     r = ring_theta.shape[1]
     nj = journal_points.shape[0]
-    k = ROWS_PER_CONTACT * nc + 1 + ROWS_PER_JOURNAL * nj
-    a = 6 + nc + 6 * nc + 3 * nj
+    k = ROWS_PER_CONTACT * nc + 1 + ROWS_PER_JOURNAL * nj + COUPLING_ROWS
+    a = 6 + nc + 6 * nc + 3 * nj + COUPLING_ROWS
     rigid = 6 + nz
     ids = np.zeros(a, dtype=np.int64)
     C = np.zeros((k, a))
@@ -220,7 +228,25 @@ def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_po
         Ct[row + 2, slot + 2] = -omega * s
         w0[row] = omega * X[2]  # Ω e_y × X
         w0[row + 2] = -omega * X[0]
-    return ids, C, Ct, w0, thetas, levers
+    Ca = C.copy()
+    # the couplings: body-frame moments B q̇ (rows Bx, Bz) turn into inertial ones A B q̇, and the
+    # elastic rows feel D ω_b with ω_b = Aᵀ φ̇; each as a force −(read) along its apply vector
+    row = rp + 1 + 3 * nj
+    slot = 6 + 7 * nc + 3 * nj
+    for i in range(COUPLING_ROWS):
+        ids[slot + i] = rigid + nc * r * 3 + 3 * nj + i
+    for i in range(k - COUPLING_ROWS, k):
+        for j in range(a):
+            Ca[i, j] = 0.0
+    C[row, slot], C[row, slot + 1] = c, s  # (A B q̇)_x = c Bx q̇ + s Bz q̇
+    Ca[row, 3] = 1.0
+    C[row + 1, slot], C[row + 1, slot + 1] = -s, c  # (A B q̇)_z
+    Ca[row + 1, 5] = 1.0
+    C[row + 2, 3], C[row + 2, 5] = c, -s  # ω_b,x = c φ̇x − s φ̇z
+    Ca[row + 2, slot + 2] = 1.0
+    C[row + 3, 3], C[row + 3, 5] = s, c  # ω_b,z = s φ̇x + c φ̇z
+    Ca[row + 3, slot + 3] = 1.0
+    return ids, C, Ct, Ca, w0, thetas, levers
 
 
 @njit(cache=True, fastmath=True)
@@ -312,6 +338,9 @@ def point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, 
             g[row] = -stiffness * (position - anchor) - damping * (w[row] - anchor_velocity[comp]) + journal[ji, 3, comp]
             Gu[row, row] = -stiffness
             Gw[row, row] = -damping
+    for row in range(rp + 1 + 3 * nj, k):  # the Coriolis couplings: a force −(what the row reads)
+        g[row] = -w[row]
+        Gw[row, row] = -1.0
     return g, Gu, Gw, readings
 
 
@@ -377,7 +406,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     nc = ring_theta.shape[0]
     nj = journal_points.shape[0]
     rp = ROWS_PER_CONTACT * nc
-    k = rp + 1 + ROWS_PER_JOURNAL * nj
+    k = rp + 1 + ROWS_PER_JOURNAL * nj + COUPLING_ROWS
     A0 = np.empty(n)
     tmp = np.empty(n)
     law, Gu, Gw = np.zeros(k), np.zeros((k, k)), np.zeros((k, k))
@@ -396,17 +425,17 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
         cu, su = np.cos(psi), np.sin(psi)
         for j in range(n):
             A0[j] = solved_force[j] - A0[j] - tmp[j] + cu * unbalance_solved[0, j] + su * unbalance_solved[1, j]
-        ids, C, Ct, w_const, thetas, levers = piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index,
-                                                         journal_points)
+        ids, C, Ct, Ca, w_const, thetas, levers = piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index,
+                                                             journal_points)
         a = ids.size
         eX = piece_dots(ids, X0, m, nz, piece_shapes)
         eA = piece_dots(ids, A0, m, nz, piece_shapes)
         eV = piece_dots(ids, V0, m, nz, piece_shapes)
-        # H = G_a Cᵀ over the active pieces, then Z = C H and Z̃ = C̃ H
+        # H = G_a C_applyᵀ over the active pieces, then Z = C H and Z̃ = C̃ H
         H = np.zeros((a, k))
         for col in range(k):
             for q in range(a):
-                cq = C[col, q]
+                cq = Ca[col, q]
                 if cq != 0.0:
                     for p in range(a):
                         H[p, col] += piece_gram[ids[p], ids[q]] * cq
@@ -481,11 +510,11 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
                 break
         if not converged:
             return records, iterations, step
-        # A = A0 + S⁻¹ Lᵀ g = A0 + Σ_p (Cᵀ g)_p S⁻¹ E_p
+        # A = A0 + S⁻¹ (Σ aₖ gₖ) = A0 + Σ_p (C_applyᵀ g)_p S⁻¹ E_p
         for p in range(a):
             weight = 0.0
             for row in range(k):
-                weight += C[row, p] * g[row]
+                weight += Ca[row, p] * g[row]
             if weight != 0.0:
                 for j in range(n):
                     A0[j] += weight * piece_solved[ids[p], j]

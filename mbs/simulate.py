@@ -387,7 +387,8 @@ def _journal_forces(lin, x: np.ndarray, v: np.ndarray) -> np.ndarray:
 
     g = point_forces(lin, 0.0, x, v)[1]
     start = ROWS_PER_CONTACT * lin.data["ring_theta"].shape[0] + 1
-    return g[start:].reshape(-1, 3)
+    journals = lin.data["journal_points"].shape[0]
+    return g[start:start + 3 * journals].reshape(-1, 3)
 
 
 def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,

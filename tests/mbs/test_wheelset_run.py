@@ -327,11 +327,11 @@ def test_step_control_keeps_the_impact_with_fewer_steps(body, tmp_path):
 def test_linear_model_matches_the_full_model_on_a_flat_impact(body, tmp_path):
     """The wheelset linearised about steady rolling (run.model = "linear") against the full floating
     frame on the same 50 mm flat impact at 100 km/h (co-running track, creep forces), sample by sample.
-    Measured at 10 ms: peaks within 2e-5, the normal force within 3e-4 of its peak and q within 3e-3
-    of its largest value; the longitudinal creep force within 6.7 % of its rms. That gap is the
-    yaw: while the flat wheel is off the rail the body-frame yaw rates differ by about 3e-4 rad/s,
-    which at the wheels' 0.75 m lever is a creepage of 8e-6, about 240 N of creep force; the
-    linear model drops the couplings of the elastic velocities with the roll and yaw rates."""
+    Measured at 10 ms: peaks within 2e-5, the normal force within 1.8e-4 of its peak, q within
+    1.0e-3 of its largest value and the longitudinal creep force within 1.5 % of its rms (6.7 %
+    before the linear model kept the Coriolis couplings of the elastic velocities with the roll
+    and yaw rates: the yaw rates then drifted 3e-4 rad/s apart while the flat wheel was off the
+    rail, 240 N of creep force at the wheels' 0.75 m lever)."""
     results = {}
     for model in ("full", "linear"):
         sc = dataclasses.replace(scenario(tmp_path, speed=100.0, duration=0.01, flat=0.05, centre=175.0), model=model)
@@ -352,11 +352,11 @@ def test_linear_model_matches_the_full_model_on_a_flat_impact(body, tmp_path):
           f"peak; q {np.abs(q_lin - q_full).max() / np.abs(q_full).max():.2e}; Fx rms "
           f"{np.sqrt(np.mean((Fx_lin - Fx_full) ** 2)) / np.sqrt(np.mean(Fx_full ** 2)):.2e}")
     assert N_full.max() > 3 * full["static_force_n"][1]  # the impact is in the window
-    assert linear["peak_force_n"] == pytest.approx(full["peak_force_n"], rel=2e-4)
-    assert np.abs(N_lin - N_full).max() <= 2e-3 * peak
-    assert np.abs(q_lin - q_full).max() <= 1e-2 * np.abs(q_full).max()
-    assert np.abs(journal_lin - journal_full).max() <= 1e-3 * np.abs(journal_full).max()
-    assert np.sqrt(np.mean((Fx_lin - Fx_full) ** 2)) <= 0.1 * np.sqrt(np.mean(Fx_full ** 2))
+    assert linear["peak_force_n"] == pytest.approx(full["peak_force_n"], rel=1e-4)
+    assert np.abs(N_lin - N_full).max() <= 1e-3 * peak
+    assert np.abs(q_lin - q_full).max() <= 5e-3 * np.abs(q_full).max()
+    assert np.abs(journal_lin - journal_full).max() <= 2e-4 * np.abs(journal_full).max()
+    assert np.sqrt(np.mean((Fx_lin - Fx_full) ** 2)) <= 0.04 * np.sqrt(np.mean(Fx_full ** 2))
 
 
 def test_linear_model_refuses_what_it_does_not_model(body, tmp_path):
