@@ -20,13 +20,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .floating_frame import State
-from .integrator import _advance
+from .integrator import advance_pose
 from .simulate import WheelsetModel
 
 
 def _moved(state: State, delta: np.ndarray) -> State:
     """The state with the pose moved by ``delta`` (n,) (h = 1 in the exponential update)."""
-    return _advance(state, delta, 1.0, state.velocity, state.q.size)
+    return advance_pose(state, delta, 1.0, state.velocity, state.q.size)
 
 
 def linearise(wm: WheelsetModel, state: State, t: float = 0.0, eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

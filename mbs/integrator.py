@@ -79,7 +79,9 @@ class StepResult:
     iterations: int
 
 
-def _advance(state: State, delta: np.ndarray, h: float, v_new: np.ndarray, m: int) -> State:
+def advance_pose(state: State, delta: np.ndarray, h: float, v_new: np.ndarray, m: int) -> State:
+    """The state moved by h Δ on the group (r + h Δ_r, p ∘ exp(h Δ_θ) with Δ_θ in the body frame,
+    q + h Δ_q, z + h Δ_z) with the velocities ``v_new`` (6 + m + n_z,); m elastic coordinates."""
     e = 6 + m
     return State(
         r=state.r + h * delta[:3],
@@ -107,7 +109,7 @@ def step(model: Model, t: float, h: float, state: State, vdot: np.ndarray, accel
     base_v = v + h * (1 - gamma) * accel
     for iteration in range(1, scheme.max_iter + 1):
         a_new = base_a + ratio * vdot_new
-        trial = _advance(state, base_delta + h * beta * a_new, h, base_v + h * gamma * vdot_new, m)
+        trial = advance_pose(state, base_delta + h * beta * a_new, h, base_v + h * gamma * vdot_new, m)
         M, F, C, K = model.evaluate(t + h, trial)
         residual = M @ vdot_new + F
         S = M + (h * gamma) * C + (h * h * beta * ratio) * K
@@ -120,7 +122,7 @@ def step(model: Model, t: float, h: float, state: State, vdot: np.ndarray, accel
         vdot_new = vdot_new + correction
         if np.all(np.abs(correction) <= scheme.rtol * (scale + np.abs(vdot_new)) + scheme.atol):
             a_new = base_a + ratio * vdot_new
-            final = _advance(state, base_delta + h * beta * a_new, h, base_v + h * gamma * vdot_new, m)
+            final = advance_pose(state, base_delta + h * beta * a_new, h, base_v + h * gamma * vdot_new, m)
             return StepResult(final, vdot_new, a_new, iteration)
     raise SolverError(f"t = {t + h:.6g} s: Newton did not converge in {scheme.max_iter} iterations "
                       f"at step {h:.3g} s (last correction {np.abs(correction).max():.3g})")
