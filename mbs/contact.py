@@ -35,6 +35,7 @@ from .creep import CreepLaw
 from .defects import Defect, TrackIrregularity
 from .floating_frame import State
 from .model import BodyModel, point_jacobian
+from .rolling_kernels import ring_weights
 from .rotation import skew
 
 
@@ -48,21 +49,6 @@ def hertz_constant_seed004(radius: float) -> float:
 def linearised_hertz_stiffness(c_h: float, load: float) -> float:
     """dN/dδ at the load N (N): 1.5 C_H^(2/3) N^(1/3), N/m."""
     return 1.5 * c_h ** (2.0 / 3.0) * load ** (1.0 / 3.0)
-
-
-def _ring_interpolation(ring: Ring, theta: float) -> tuple[np.ndarray, np.ndarray]:
-    """(indices (2,), weights (2,)) of the two ring nodes around θ, linear in angle, periodic."""
-    t = ring.theta
-    last = t.size - 1
-    k = int(np.searchsorted(t, theta, side="right")) - 1
-    if k < 0:  # before the first node: between the last one (one turn back) and the first
-        lo, hi, a, b = t[last] - 2 * np.pi, t[0], last, 0
-    elif k == last:
-        lo, hi, a, b = t[last], t[0] + 2 * np.pi, last, 0
-    else:
-        lo, hi, a, b = t[k], t[k + 1], k, k + 1
-    s = (theta - lo) / (hi - lo)
-    return np.array([a, b]), np.array([1.0 - s, s])
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,8 +119,8 @@ class WheelRailContact:
         A = state.rotation
         d = A.T @ np.array([0.0, 0.0, -1.0])
         theta = float(np.arctan2(d[0], d[2]))
-        idx, w = _ring_interpolation(self.ring, theta)
-        shape = w[0] * self.ring.shapes[idx[0]] + w[1] * self.ring.shapes[idx[1]]  # (3, m)
+        a, b, wa, wb = ring_weights(self.ring.theta, theta)
+        shape = wa * self.ring.shapes[a] + wb * self.ring.shapes[b]  # (3, m)
         R = self.ring.radius
         x_c = np.array([R * np.sin(theta), self.ring.y, R * np.cos(theta)])
         p = state.r + A @ (x_c + shape @ state.q)

@@ -122,9 +122,10 @@ def creep_forces(load, xi, creep):
 
 
 @njit(cache=True)
-def _ring_weights(theta_nodes, theta):
-    """(a, b, w_a, w_b): the two ring nodes around θ, linear in angle, periodic (as in
-    :func:`mbs.contact._ring_interpolation`)."""
+def ring_weights(theta_nodes, theta):
+    """(a, b, w_a, w_b): the two ring nodes around the body angle θ (rad) and their weights,
+    linear in angle and periodic, nodes ordered by angle from −π: how a contact point between
+    two stored ring nodes shares their shapes (both models use it)."""
     last = theta_nodes.size - 1
     k = np.searchsorted(theta_nodes, theta, side="right") - 1
     if k < 0:
@@ -170,7 +171,7 @@ def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_po
     for ci in range(nc):
         theta = _wrap(np.pi - psi)
         thetas[ci] = theta
-        na, nb, wa, wb = _ring_weights(ring_theta[ci], theta)
+        na, nb, wa, wb = ring_weights(ring_theta[ci], theta)
         y, R = ring_geometry[ci, 0], ring_geometry[ci, 1]
         rn, rx, ry, rs = 4 * ci, 4 * ci + 1, 4 * ci + 2, 4 * ci + 3
         rail_slot = 6 + ci

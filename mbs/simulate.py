@@ -327,8 +327,11 @@ class ResultWriter:
         self.file.close()
         os.replace(self.partial, self.target)
 
-    def abandon(self, reason: str) -> None:
-        """Keep what was computed in ``target.partial``, marked incomplete with the reason."""
+    def abandon(self, reason: str | BaseException) -> None:
+        """Keep what was computed in ``target.partial``, marked incomplete with the reason (a
+        text, or the exception that stopped the run)."""
+        if isinstance(reason, BaseException):
+            reason = f"{type(reason).__name__}: {reason}" if str(reason) else type(reason).__name__
         try:
             self.flush()
             self.file.attrs["stopped"] = reason
@@ -368,7 +371,7 @@ def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: S
         summary = linear_rolling.run(lin, x, v, scenario, on_chunk=on_chunk)
     except BaseException as exc:
         if writer is not None:
-            writer.abandon(f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
+            writer.abandon(exc)
         raise
     if writer is not None:
         writer.finish()
@@ -448,7 +451,7 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
                 break
     except BaseException as exc:
         if writer is not None:
-            writer.abandon(f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
+            writer.abandon(exc)
         raise
     if writer is not None:
         writer.finish()
