@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from contextlib import contextmanager
 import math
 import os
 from dataclasses import asdict, dataclass
@@ -340,6 +341,20 @@ class ResultWriter:
             pass
 
 
+@contextmanager
+def streamed(writer: "ResultWriter | None"):
+    """Around a run that streams to ``writer`` (or None): finish the file when the block ends,
+    keep the samples as ``.partial`` marked incomplete when it raises."""
+    try:
+        yield
+    except BaseException as exc:
+        if writer is not None:
+            writer.abandon(exc)
+        raise
+    if writer is not None:
+        writer.finish()
+
+
 def _attributes(body: Body, scenario: Scenario) -> dict:
     return {"body": body.path, "scenario": json.dumps(asdict(scenario), default=str),
             "labels": json.dumps(list(body.labels))}
@@ -367,14 +382,8 @@ def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: S
         if progress is not None:
             progress(done, n)
 
-    try:
+    with streamed(writer):
         summary = linear_rolling.run(lin, x, v, scenario, on_chunk=on_chunk)
-    except BaseException as exc:
-        if writer is not None:
-            writer.abandon(exc)
-        raise
-    if writer is not None:
-        writer.finish()
     h = scenario.step
     return {"static_force_n": static_forces, "peak_force_n": summary["peak_force_n"], "steps": n,
             "rejected_steps": 0, "smallest_step_s": h, "largest_step_s": h,
@@ -424,7 +433,7 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
     steps = rejected = 0
     h_used = []
     t = 0.0
-    try:
+    with streamed(writer):
         while t < scenario.duration * (1 - 1e-12):
             if control is None:
                 result = step(wm.model, t, h, state, vdot, accel, scheme)
@@ -449,12 +458,6 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
                 progress(min(steps, n) if control is None else int(round(t / scenario.duration * n)), n)
             if control is None and steps >= n:
                 break
-    except BaseException as exc:
-        if writer is not None:
-            writer.abandon(exc)
-        raise
-    if writer is not None:
-        writer.finish()
     return {"static_force_n": static_forces, "peak_force_n": peak.tolist(), "steps": steps,
             "rejected_steps": rejected, "smallest_step_s": float(min(h_used)), "largest_step_s": float(max(h_used)),
             "newton_iterations": iterations, "final_time_s": t, "wheels": list(wm.wheel_names)}
