@@ -22,15 +22,14 @@ file and kernel as the full model:
   two transverse inertias (an axisymmetric wheelset; refused when they differ by over 1 %);
 - track masses, pads and ballast as in the full model; contacts (Hertz, defects, irregularity,
   creep with the convective velocity Ω e_y × A Φ q of the turning deformation) and the journal
-  springs through their rows.
-
+  springs through their rows;
 - the Coriolis couplings of the elastic velocities with the roll and yaw rates, which turn with
   ψ between the body frame of q and the inertial frame of φ: four rows of the point-force solve.
 
 Dropped: terms of second order in (q, φ, φ̇) (the q-dependence of the inertia and of the
 couplings), the products of inertia, and the curvatures of the irregularity and the defects in
-the Newton matrix (not in the residual). ``tests/mbs/test_linear_rolling.py``
-compares the two models on the same flat impact.
+the Newton matrix (not in the residual). ``tests/mbs/test_wheelset_run.py`` compares the two
+models on the same flat impact.
 """
 
 from __future__ import annotations
@@ -46,7 +45,8 @@ from .contact import CoRunningTrack, WheelRailContact
 from .floating_frame import State
 from .integrator import GeneralizedAlpha
 from .model import BodyTorque, Gravity, PointSpringDamper
-from .rolling_kernels import advance, piece_rows, point_laws
+from .rolling_kernels import ROWS_PER_CONTACT, ROWS_PER_JOURNAL, advance, piece_rows, point_laws
+from .rotation import skew
 from .scenario import Scenario
 
 #: samples of a wheel's radius deviation over one revolution (cubic Hermite in between)
@@ -109,8 +109,7 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
     c_axial = np.array([0.0, body.first_moment[1], 0.0])
     c_radial = body.first_moment - c_axial
     M[:3, :3] = body.mass * np.eye(3)
-    coupling = -np.array([[0.0, -c_axial[2], c_axial[1]], [c_axial[2], 0.0, -c_axial[0]],
-                          [-c_axial[1], c_axial[0], 0.0]])
+    coupling = -skew(c_axial)
     M[:3, 3:6] = coupling
     M[3:6, :3] = coupling.T
     Ip = J0[1, 1]
@@ -261,6 +260,19 @@ def point_forces(lin: LinearRolling, t: float, x: np.ndarray, v: np.ndarray):
                d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"], levers,
                d["anchor_velocity"], g, np.zeros((k, k)), np.zeros((k, k)), readings)
     return La, g, readings
+
+
+def journal_forces(lin: LinearRolling, g: np.ndarray) -> np.ndarray:
+    """(journals, 3) N: the suspension forces on the wheelset among the point forces g (k,)."""
+    start = ROWS_PER_CONTACT * lin.data["ring_theta"].shape[0] + 1
+    journals = lin.data["journal_points"].shape[0]
+    return g[start:start + ROWS_PER_JOURNAL * journals].reshape(journals, 3)
+
+
+def first_sample(lin: LinearRolling, x: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
+    """The results-file datasets of the start (t = 0, x, ẋ), one row each."""
+    _, g, readings = point_forces(lin, 0.0, x, v)
+    return samples(lin, np.zeros(1), x[None], v[None], readings[None], journal_forces(lin, g)[None])
 
 
 def acceleration(lin: LinearRolling, t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -1,9 +1,10 @@
 r"""Compiled time stepping of the wheelset linearised about steady rolling (:mod:`mbs.linear_rolling`).
 
 The coordinates x = (r (3), φ (3), q (m), z (n_z)) obey the constant-coefficient equations
-M ẍ + C ẋ + K x = f₀ + f_u(ψ) + Σₖ lₖ(ψ) gₖ, with block-diagonal M, C, K (rigid, elastic and
-track blocks are coupled only through the point forces), f_u the rotating force of the mass
-unbalance, and k point forces gₖ acting along rows lₖ (n,) that turn with the spin angle ψ: the
+M ẍ + C ẋ + K x = f₀ + f_u(ψ) + Σₖ aₖ(ψ) gₖ, with constant M, C, K (the rigid, elastic and track
+blocks coupled only by the spin-rate Coriolis terms; everything that turns goes through the
+point forces), f_u the rotating force of the mass unbalance, and k point forces gₖ along rows
+that turn with the spin angle ψ: the
 normal, longitudinal, lateral and spin rows of each wheel's contact, the spin-angle row of the
 defects' radius slope, the three directions of each journal's spring, and four rows of the
 Coriolis couplings of the elastic velocities with the roll and yaw rates (which turn with ψ
@@ -13,9 +14,10 @@ displacement carried round by the spin) and acts along lₖ, except the coupling
 along one vector and act along another (the force along aₖ: Σₖ aₖ gₖ).
 
 A generalized-α step (the same scheme and coefficients as :mod:`mbs.integrator`) makes the step's
-acceleration A = S⁻¹ (f − C V₀ − K X₀) + Σₖ S⁻¹lₖ gₖ with the constant S = M + hγ C + h²β' K,
+acceleration A = S⁻¹ (f − C V₀ − K X₀) + Σₖ S⁻¹aₖ gₖ with the constant S = M + hγ C + h²β' K,
 so the unknowns reduce to the k point forces, u = u₀ + h²β' Z g and w = w₀ + (hγ Z + h²β' Z̃) g
-with Z = L S⁻¹ Lᵀ, Z̃ = L̃ S⁻¹ Lᵀ; Newton solves g = Φ(u(g), w(g)) for those k unknowns only.
+with Z = L S⁻¹ Aᵀ, Z̃ = L̃ S⁻¹ Aᵀ (L, L̃, A the rows lₖ, l̃ₖ, aₖ); Newton solves
+g = Φ(u(g), w(g)) for those k unknowns only.
 Nothing is left out of that solve: the step is the exact generalized-α step of the linear model.
 """
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from contextlib import contextmanager
 import math
 import os
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
@@ -370,10 +370,7 @@ def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: S
     writer = None
     if output is not None:
         writer = ResultWriter(output, wm, _attributes(body, scenario))
-        first = linear_rolling.samples(lin, np.zeros(1), x[None], v[None],
-                                       linear_rolling.point_forces(lin, 0.0, x, v)[2][None],
-                                       _journal_forces(lin, x, v)[None])
-        writer.add_samples(first)
+        writer.add_samples(linear_rolling.first_sample(lin, x, v))
     n = scenario.n_steps
 
     def on_chunk(samples, done):
@@ -389,18 +386,6 @@ def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: S
             "rejected_steps": 0, "smallest_step_s": h, "largest_step_s": h,
             "newton_iterations": summary["newton_iterations"], "final_time_s": n * h,
             "wheels": list(wm.wheel_names), "model": "linear"}
-
-
-def _journal_forces(lin, x: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """(journals, 3) N: the suspension forces on the wheelset at t = 0."""
-    from .rolling_kernels import ROWS_PER_CONTACT
-
-    from .linear_rolling import point_forces
-
-    g = point_forces(lin, 0.0, x, v)[1]
-    start = ROWS_PER_CONTACT * lin.data["ring_theta"].shape[0] + 1
-    journals = lin.data["journal_points"].shape[0]
-    return g[start:start + 3 * journals].reshape(-1, 3)
 
 
 def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
