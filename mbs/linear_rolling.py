@@ -194,7 +194,7 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
     solved_pieces = S_inv @ vectors
     data = dict(
         m=m,
-        solved_force=S_inv @ f, solved_damping=np.ascontiguousarray(S_inv @ C), solved_stiffness=np.ascontiguousarray(S_inv @ K),
+        solved_force=S_inv @ f, solved_response=np.ascontiguousarray(np.hstack([S_inv @ C, S_inv @ K])),
         unbalance=unbalance, unbalance_solved=np.ascontiguousarray(unbalance @ S_inv.T),
         piece_vectors=vectors, piece_shapes=np.ascontiguousarray(elastic_pieces),
         piece_solved=np.ascontiguousarray(solved_pieces.T), piece_gram=np.ascontiguousarray(vectors.T @ solved_pieces),
@@ -325,7 +325,7 @@ def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, ch
         out_c, out_j = np.zeros((size, nc, 10)), np.zeros((size, nj, 3))
         records, its, status = advance(
             steps, every, done, h, coefficients, x, v, vdot, accel, g, lin.omega,
-            lin.psi0, m, d["solved_force"], d["solved_damping"], d["solved_stiffness"], d["unbalance_solved"],
+            lin.psi0, m, d["solved_force"], d["solved_response"], d["unbalance_solved"],
             d["piece_shapes"], d["piece_solved"], d["piece_gram"], d["ring_theta"], d["ring_geometry"], d["rail_index"],
             d["journal_points"], d["contact"], d["defect_v"], d["defect_d"],
             d["irr_v"], d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"],

@@ -67,30 +67,41 @@ def hermite(values, slopes, start, spacing, x, periodic):
 @njit(cache=True)
 def creep_forces(load, xi, creep):
     """(T (3,), dT/dξ (3, 3), dT/dN (3,)) of Kalker's linear theory saturated after Shen, Hedrick
-    and Elkins, as :meth:`mbs.creep.CreepLaw.forces`; creep = (G a₁b₁, C₁₁, C₂₂, C₂₃, C₃₃, μ, G)
-    with G the shear modulus and a₁b₁ the semi-axes' product at 1 N (a b grows as N^(2/3)).
+    and Elkins, as :meth:`mbs.creep.CreepLaw.forces`: see :func:`creep_forces_into`."""
+    T = np.zeros(3)
+    dT = np.zeros((3, 3))
+    dN = np.zeros(3)
+    creep_forces_into(load, xi[0], xi[1], xi[2], creep, T, dT, dN)
+    return T, dT, dN
+
+
+@njit(cache=True)
+def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN):
+    """Kalker's linear theory saturated after Shen, Hedrick and Elkins at the load N and the
+    creepages ξ, written into T (3,), dT/dξ (3, 3) and dT/dN (3,); creep = (G a₁b₁, C₁₁, C₂₂, C₂₃,
+    C₃₃, μ, G) with G the shear modulus and a₁b₁ the semi-axes' product at 1 N (a b grows as N^(2/3)).
 
     With the linear forces ℓ = −K(N) ξ, their resultant F = |(ℓx, ℓy)|, u = F/(μN) and the
     saturation s(u) = u − u²/3 + u³/27 (1 from u = 3), T = ε ℓ with ε = s/u; f₁₁, f₂₂ grow as
     N^(2/3), f₂₃ as N and f₃₃ as N^(4/3), so dT/dN = ε dℓ/dN + ℓ (s′u − s)/u² du/dN."""
-    T = np.zeros(3)
-    dT = np.zeros((3, 3))
-    dN = np.zeros(3)
+    T[:] = 0.0
+    dT[:] = 0.0
+    dN[:] = 0.0
     if load <= 0.0:
-        return T, dT, dN
+        return
     shear_ab = creep[0] * load ** (2.0 / 3.0)  # G a b
     area = shear_ab / creep[6]  # a b
     f11 = shear_ab * creep[1]
     f22 = shear_ab * creep[2]
     f23 = shear_ab * np.sqrt(area) * creep[3]
     f33 = shear_ab * area * creep[4]
-    l0 = -f11 * xi[0]
-    l1 = -f22 * xi[1] - f23 * xi[2]
-    l2 = f23 * xi[1] - f33 * xi[2]
+    l0 = -f11 * xi0
+    l1 = -f22 * xi1 - f23 * xi2
+    l2 = f23 * xi1 - f33 * xi2
     # dℓ/dN
     d0 = (2.0 / 3.0) * l0 / load
-    d1 = (-(2.0 / 3.0) * f22 * xi[1] - f23 * xi[2]) / load
-    d2 = (f23 * xi[1] - (4.0 / 3.0) * f33 * xi[2]) / load
+    d1 = (-(2.0 / 3.0) * f22 * xi1 - f23 * xi2) / load
+    d2 = (f23 * xi1 - (4.0 / 3.0) * f33 * xi2) / load
     resultant = np.hypot(l0, l1)
     limit = creep[5] * load
     u = resultant / limit
@@ -101,7 +112,7 @@ def creep_forces(load, xi, creep):
             for j in range(3):
                 dT[i, j] = K[i][j]
         dN[0], dN[1], dN[2] = d0, d1, d2
-        return T, dT, dN
+        return
     if u < 3.0:
         sat = u - u * u / 3.0 + u ** 3 / 27.0
         slope = 1.0 - 2.0 * u / 3.0 + u * u / 9.0
@@ -110,7 +121,8 @@ def creep_forces(load, xi, creep):
     eps = sat / u
     deps_du = (slope * u - sat) / (u * u)
     # ε by ξ: dε/dξ = dε/du du/dF dF/dξ, du/dF = 1/(μN)
-    dF = np.array([(l0 * K[0][j] + l1 * K[1][j]) / resultant for j in range(3)])
+    dF = ((l0 * K[0][0] + l1 * K[1][0]) / resultant, (l0 * K[0][1] + l1 * K[1][1]) / resultant,
+          (l0 * K[0][2] + l1 * K[1][2]) / resultant)
     lin = (l0, l1, l2)
     for i in range(3):
         for j in range(3):
@@ -120,7 +132,6 @@ def creep_forces(load, xi, creep):
     for i in range(3):
         T[i] = eps * lin[i]
         dN[i] = eps * deriv[i] + lin[i] * deps_du * du_dN
-    return T, dT, dN
 
 
 @njit(cache=True)
@@ -146,11 +157,34 @@ def _wrap(angle):
 
 
 @njit(cache=True)
+def piece_counts(nc, nj):
+    """(k rows, a active pieces) for nc wheels and nj journals."""
+    return (ROWS_PER_CONTACT * nc + 1 + ROWS_PER_JOURNAL * nj + COUPLING_ROWS,
+            6 + nc + 6 * nc + 3 * nj + COUPLING_ROWS)
+
+
+@njit(cache=True)
 def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points):
-    """The rows at spin angle ψ as combinations of pieces: (ids (a,), C (k, a), C̃ (k, a),
-    C_apply (k, a), w₀ (k,), contact angles θ_c (wheels,), journals' inertial levers X (journals, 3)),
-    with L = C Eᵀ (what the laws read), L̃ = C̃ Eᵀ and the directions the forces act along
-    C_apply Eᵀ, over the active pieces' vectors E (n, a).
+    """(ids (a,), C (k, a), C̃ (k, a), C_apply (k, a), w₀ (k,), θ_c (wheels,), levers (journals, 3)):
+    :func:`fill_piece_rows` into new arrays."""
+    nc = ring_theta.shape[0]
+    nj = journal_points.shape[0]
+    k, a = piece_counts(nc, nj)
+    ids = np.zeros(a, dtype=np.int64)
+    C, Ct, Ca = np.zeros((k, a)), np.zeros((k, a)), np.zeros((k, a))
+    w0, thetas, levers = np.zeros(k), np.zeros(nc), np.zeros((nj, 3))
+    fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, Ca, w0, thetas,
+                    levers)
+    return ids, C, Ct, Ca, w0, thetas, levers
+
+
+@njit(cache=True)
+def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, Ca, w0, thetas,
+                    levers):
+    """The rows at spin angle ψ as combinations of pieces, written into ids (a,), C (k, a),
+    C̃ (k, a), C_apply (k, a), w₀ (k,), the contact angles θ_c (wheels,) and the journals' inertial
+    levers X (journals, 3): L = C Eᵀ (what the laws read), L̃ = C̃ Eᵀ and the directions the forces
+    act along C_apply Eᵀ, over the active pieces' vectors E (n, a).
 
     Slots: 0-5 the unit vectors of r and φ, then one per wheel for its rail coordinate, then per
     wheel the body components x, y, z of the two ring nodes around θ_c, then per journal its
@@ -159,17 +193,15 @@ def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_po
     nc = ring_theta.shape[0]
     r = ring_theta.shape[1]
     nj = journal_points.shape[0]
-    k = ROWS_PER_CONTACT * nc + 1 + ROWS_PER_JOURNAL * nj + COUPLING_ROWS
-    a = 6 + nc + 6 * nc + 3 * nj + COUPLING_ROWS
+    k, a = piece_counts(nc, nj)
     rigid = 6 + nz
-    ids = np.zeros(a, dtype=np.int64)
-    C = np.zeros((k, a))
-    Ct = np.zeros((k, a))
-    w0 = np.zeros(k)
+    ids[:] = 0
+    C[:] = 0.0
+    Ct[:] = 0.0
+    w0[:] = 0.0
     c, s = np.cos(psi), np.sin(psi)
     for i in range(6):
         ids[i] = i
-    thetas = np.zeros(nc)
     for ci in range(nc):
         theta = _wrap(np.pi - psi)
         thetas[ci] = theta
@@ -206,20 +238,20 @@ def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_po
         w0[rx] = -omega * R  # Ω e_y × X
     rp = ROWS_PER_CONTACT * nc
     C[rp, 4] = 1.0  # the defects' row: the spin-angle perturbation φ_y
-    levers = np.zeros((nj, 3))
     for ji in range(nj):
-        X = np.array([c * journal_points[ji, 0] + s * journal_points[ji, 2], journal_points[ji, 1],
-                      -s * journal_points[ji, 0] + c * journal_points[ji, 2]])
-        levers[ji] = X
-        # (φ × X)_x = X_z φ_y − X_y φ_z, (φ × X)_y = −X_z φ_x + X_x φ_z, (φ × X)_z = X_y φ_x − X_x φ_y
-        rot = np.array([[0.0, X[2], -X[1]], [-X[2], 0.0, X[0]], [X[1], -X[0], 0.0]])
+        X0 = c * journal_points[ji, 0] + s * journal_points[ji, 2]
+        X1 = journal_points[ji, 1]
+        X2 = -s * journal_points[ji, 0] + c * journal_points[ji, 2]
+        levers[ji, 0], levers[ji, 1], levers[ji, 2] = X0, X1, X2
         row = rp + 1 + 3 * ji
         slot = 6 + 7 * nc + 3 * ji
         for comp in range(3):
             ids[slot + comp] = rigid + nc * r * 3 + 3 * ji + comp
             C[row + comp, comp] = 1.0
-            for b in range(3):
-                C[row + comp, 3 + b] = rot[comp, b]
+        # φ × X: (φ × X)_x = X_z φ_y − X_y φ_z, (φ × X)_y = −X_z φ_x + X_x φ_z, (φ × X)_z = X_y φ_x − X_x φ_y
+        C[row, 4], C[row, 5] = X2, -X1
+        C[row + 1, 3], C[row + 1, 5] = -X2, X0
+        C[row + 2, 3], C[row + 2, 4] = X1, -X0
         C[row, slot] = c
         C[row, slot + 2] = s
         C[row + 1, slot + 1] = 1.0
@@ -229,18 +261,17 @@ def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_po
         Ct[row, slot + 2] = omega * c
         Ct[row + 2, slot] = -omega * c
         Ct[row + 2, slot + 2] = -omega * s
-        w0[row] = omega * X[2]  # Ω e_y × X
-        w0[row + 2] = -omega * X[0]
-    Ca = C.copy()
-    # the couplings: body-frame moments B q̇ (rows Bx, Bz) turn into inertial ones A B q̇, and the
-    # elastic rows feel D ω_b with ω_b = Aᵀ φ̇; each as a force −(read) along its apply vector
+        w0[row] = omega * X2  # Ω e_y × X
+        w0[row + 2] = -omega * X0
+    # the forces act along what they read, except the couplings: body-frame moments B q̇ (rows
+    # Bx, Bz) turn into inertial ones A B q̇, and the elastic rows feel D ω_b with ω_b = Aᵀ φ̇;
+    # each as a force −(read) along its apply vector
     row = rp + 1 + 3 * nj
     slot = 6 + 7 * nc + 3 * nj
+    Ca[:row] = C[:row]
+    Ca[row:] = 0.0
     for i in range(COUPLING_ROWS):
         ids[slot + i] = rigid + nc * r * 3 + 3 * nj + i
-    for i in range(k - COUPLING_ROWS, k):
-        for j in range(a):
-            Ca[i, j] = 0.0
     C[row, slot], C[row, slot + 1] = c, s  # (A B q̇)_x = c Bx q̇ + s Bz q̇
     Ca[row, 3] = 1.0
     C[row + 1, slot], C[row + 1, slot + 1] = -s, c  # (A B q̇)_z
@@ -249,47 +280,47 @@ def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_po
     Ca[row + 2, slot + 2] = 1.0
     C[row + 3, 3], C[row + 3, 5] = s, c  # ω_b,z = s φ̇x + c φ̇z
     Ca[row + 3, slot + 3] = 1.0
-    return ids, C, Ct, Ca, w0, thetas, levers
 
 
 @njit(cache=True, fastmath=True)
-def piece_dots(ids, vector, m, nz, piece_shapes):
-    """(a,) Eᵀ vector over the active pieces: rigid pieces read their coordinate, elastic ones
-    dot their shape (piece_shapes (pieces − 6 − n_z, m)) with the elastic coordinates."""
-    out = np.zeros(ids.size)
+def piece_dots(ids, X, A, V, m, nz, piece_shapes, eX, eA, eV):
+    """Eᵀ X, Eᵀ A, Eᵀ V (a,) over the active pieces, in one pass over each piece: rigid pieces read
+    their coordinate, elastic ones dot their shape (piece_shapes (pieces − 6 − n_z, m)) with the
+    elastic coordinates."""
     rigid = 6 + nz
     for i in range(ids.size):
         p = ids[i]
-        if p < 6:
-            out[i] = vector[p]
-        elif p < rigid:
-            out[i] = vector[6 + m + p - 6]
+        if p < rigid:
+            j = p if p < 6 else 6 + m + p - 6
+            eX[i], eA[i], eV[i] = X[j], A[j], V[j]
         else:
-            acc = 0.0
+            sx = sa = sv = 0.0
             for j in range(m):
-                acc += piece_shapes[p - rigid, j] * vector[6 + j]
-            out[i] = acc
-    return out
+                shape = piece_shapes[p - rigid, j]
+                sx += shape * X[6 + j]
+                sa += shape * A[6 + j]
+                sv += shape * V[6 + j]
+            eX[i], eA[i], eV[i] = sx, sa, sv
 
 
 @njit(cache=True)
-def point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on,
-               speed, journal, journal_levers, anchor_velocity, g, Gu, Gw, readings):
-    """The point forces g (k,) of the rows' positions u and velocities w, their derivatives
-    Φ_u, Φ_w (k, k), and the readings: per wheel (N, δ, θ_c, x, ξx, ξy, φ, Fx, Fy, Mz), written
-    into the given arrays (a step calls this a few times: no allocation here).
+def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on, speed,
+                 g, Gu, Gw, readings, T, dT, dTdN):
+    """The contacts' point forces g (rows 0 … 4·wheels, the last the defects' spin-angle row) of
+    the rows' positions u and velocities w, their derivatives Φ_u, Φ_w over those rows, and the
+    readings per wheel (N, δ, θ_c, x, ξx, ξy, φ, Fx, Fy, Mz), written into the given arrays
+    (T, dT, dTdN: the creep law's scratch). These are the only non-linear laws.
 
     contact (wheels, 3): C_H, has-defect flag, has-irregularity flag; irr_grid (wheels, 2): start,
-    spacing; creep (wheels, 7) see :func:`creep_forces`; journal (journals, 4, 3): stiffness,
-    damping, anchor at t = 0, preload."""
+    spacing; creep (wheels, 7) see :func:`creep_forces_into`."""
     nc = contact.shape[0]
-    nj = journal.shape[0]
-    k = u.size
-    g[:] = 0.0
-    Gu[:] = 0.0
-    Gw[:] = 0.0
-    readings[:] = 0.0
     rp = ROWS_PER_CONTACT * nc
+    for i in range(rp + 1):
+        g[i] = 0.0
+        for j in range(rp + 1):
+            Gu[i, j] = 0.0
+            Gw[i, j] = 0.0
+    readings[:] = 0.0
     for ci in range(nc):
         rn, rx, ry, rs = 4 * ci, 4 * ci + 1, 4 * ci + 2, 4 * ci + 3
         theta = _wrap(np.pi - psi_nominal - u[rp])
@@ -321,35 +352,61 @@ def point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, 
         readings[ci, 2] = theta
         readings[ci, 3] = u[rx]
         if creep_on and N > 0.0:  # as the full model: no creepages where the wheel is off the rail
-            xi = np.array([w[rx] / speed, w[ry] / speed, w[rs] / speed])
-            T, dT, dTdN = creep_forces(N, xi, creep[ci])
+            xi0, xi1, xi2 = w[rx] / speed, w[ry] / speed, w[rs] / speed
+            creep_forces_into(N, xi0, xi1, xi2, creep[ci], T, dT, dTdN)
             rows = (rx, ry, rs)
             for a in range(3):
                 g[rows[a]] += T[a]
                 for b in range(3):
                     Gu[rows[a], reads[b]] += dTdN[a] * dN[b]
                     Gw[rows[a], rows[b]] += dT[a, b] / speed
-                readings[ci, 4 + a] = xi[a]
                 readings[ci, 7 + a] = T[a]
+            readings[ci, 4], readings[ci, 5], readings[ci, 6] = xi0, xi1, xi2
+
+
+@njit(cache=True)
+def linear_laws(t, journal, journal_levers, anchor_velocity, constant, on_u, on_w):
+    """The linear laws g = b + β_u u + β_w w of the rows after the contacts' (the journal springs,
+    three per journal, then the Coriolis couplings, a force −(what the row reads)), written into
+    b, β_u and β_w (rows). journal (journals, 4, 3): stiffness, damping, anchor at t = 0, preload."""
+    nj = journal.shape[0]
     for ji in range(nj):
-        base = rp + 1 + 3 * ji
         for comp in range(3):
-            row = base + comp
+            i = 3 * ji + comp
             stiffness, damping = journal[ji, 0, comp], journal[ji, 1, comp]
             anchor = journal[ji, 2, comp] + anchor_velocity[comp] * t
-            position = journal_levers[ji, comp] + u[row]
-            g[row] = -stiffness * (position - anchor) - damping * (w[row] - anchor_velocity[comp]) + journal[ji, 3, comp]
-            Gu[row, row] = -stiffness
-            Gw[row, row] = -damping
-    for row in range(rp + 1 + 3 * nj, k):  # the Coriolis couplings: a force −(what the row reads)
-        g[row] = -w[row]
-        Gw[row, row] = -1.0
+            constant[i] = (-stiffness * (journal_levers[ji, comp] - anchor) + damping * anchor_velocity[comp]
+                           + journal[ji, 3, comp])
+            on_u[i] = -stiffness
+            on_w[i] = -damping
+    for i in range(3 * nj, constant.size):
+        constant[i], on_u[i], on_w[i] = 0.0, 0.0, -1.0
+
+
+@njit(cache=True)
+def point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on,
+               speed, journal, journal_levers, anchor_velocity, g, Gu, Gw, readings):
+    """All k point forces g (k,) of the rows' positions u and velocities w, their derivatives
+    Φ_u, Φ_w (k, k) and the readings (:func:`contact_laws` then :func:`linear_laws`)."""
+    k = u.size
+    kn = ROWS_PER_CONTACT * contact.shape[0] + 1
+    Gu[:] = 0.0
+    Gw[:] = 0.0
+    contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on, speed,
+                 g, Gu, Gw, readings, np.zeros(3), np.zeros((3, 3)), np.zeros(3))
+    b, bu, bw = np.zeros(k - kn), np.zeros(k - kn), np.zeros(k - kn)
+    linear_laws(t, journal, journal_levers, anchor_velocity, b, bu, bw)
+    for i in range(k - kn):
+        g[kn + i] = b[i] + bu[i] * u[kn + i] + bw[i] * w[kn + i]
+        Gu[kn + i, kn + i] = bu[i]
+        Gw[kn + i, kn + i] = bw[i]
     return g, Gu, Gw, readings
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def _matvec(A, x, out, accumulate):
-    """out (+)= A x with loops: the BLAS call costs more than the product at these sizes."""
+    """out (+)= A x with loops: the BLAS call costs more than the product at these sizes (and
+    fastmath's vectorised loops cost more than they save on rows this short)."""
     for i in range(A.shape[0]):
         acc = 0.0
         for j in range(A.shape[1]):
@@ -358,46 +415,102 @@ def _matvec(A, x, out, accumulate):
 
 
 @njit(cache=True, fastmath=True)
-def _solve_small(J, b):
-    """x with J x = b by Gaussian elimination, J and b overwritten; (x, False) for a singular J.
+def _free_response(response, predicted, out):
+    """out = response @ predicted, four rows at a time: each pass over ``predicted`` then serves
+    four rows, which makes this (n, 2n) product memory-bound instead of latency-bound
+    (6.9 against 9.7 µs for n = 136 here)."""
+    n, cols = response.shape
+    i = 0
+    while i + 4 <= n:
+        a0 = a1 = a2 = a3 = 0.0
+        for j in range(cols):
+            p = predicted[j]
+            a0 += response[i, j] * p
+            a1 += response[i + 1, j] * p
+            a2 += response[i + 2, j] * p
+            a3 += response[i + 3, j] * p
+        out[i], out[i + 1], out[i + 2], out[i + 3] = a0, a1, a2, a3
+        i += 4
+    for row in range(i, n):
+        acc = 0.0
+        for j in range(cols):
+            acc += response[row, j] * predicted[j]
+        out[row] = acc
 
-    The Newton matrices here are the identity plus terms of order h γ (creep damping) and h² β'
-    (contact stiffness) over the wheelset's masses, far below one, so no pivoting is needed;
-    a pivot below 1e-3 of its row's largest entry is refused rather than trusted."""
-    k = b.size
+
+@njit(cache=True)
+def _solve_columns(J, B):
+    """X with J X = B (B (k, r)) by Gaussian elimination, J and B overwritten; (X, False) for a
+    singular J.
+
+    The matrices here are the identity plus terms of order h γ (creep and journal damping) and
+    h² β' (contact and journal stiffness) over the wheelset's masses, far below one, so no
+    pivoting is needed; a pivot below 1e-3 of its row's largest entry is refused rather than trusted.
+    Compiled without fastmath: on these short rows its vectorised loops made it twice as slow."""
+    k = J.shape[0]
+    r = B.shape[1]
     for col in range(k):
         pivot = J[col, col]
         largest = 0.0
         for j in range(col, k):
             largest = max(largest, abs(J[col, j]))
         if not abs(pivot) > 1e-3 * largest:
-            return b, False
+            return B, False
         inverse = 1.0 / pivot
         for row in range(col + 1, k):
             f = J[row, col] * inverse
             if f != 0.0:
                 for j in range(col + 1, k):
                     J[row, j] -= f * J[col, j]
-                b[row] -= f * b[col]
-    for row in range(k - 1, -1, -1):
-        acc = b[row]
+                for j in range(r):
+                    B[row, j] -= f * B[col, j]
+    for row in range(k - 1, -1, -1):  # by rows of B, which are contiguous
         for j in range(row + 1, k):
-            acc -= J[row, j] * b[j]
-        b[row] = acc / J[row, row]
-    return b, True
+            f = J[row, j]
+            for c in range(r):
+                B[row, c] -= f * B[j, c]
+        inverse = 1.0 / J[row, row]
+        for c in range(r):
+            B[row, c] *= inverse
+    return B, True
+
+
+@njit(cache=True)
+def _solve_small(J, b):
+    """x with J x = b (b (k,)), see :func:`_solve_columns`."""
+    x, ok = _solve_columns(J, b.reshape(b.size, 1))
+    return b, ok
+
+
+@njit(cache=True, fastmath=True)
+def _add_point_forces(A, Ca, g, ids, piece_solved):
+    """A += S⁻¹ (Σₖ aₖ gₖ) = Σ_p (C_applyᵀ g)_p S⁻¹ E_p over the active pieces."""
+    for p in range(ids.size):
+        weight = 0.0
+        for row in range(g.size):
+            weight += Ca[row, p] * g[row]
+        if weight != 0.0:
+            solved = piece_solved[ids[p]]
+            for j in range(A.size):
+                A[j] += weight * solved[j]
 
 
 @njit(cache=True)
 def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, accel, g, omega, psi0, m,
-            solved_force, solved_damping, solved_stiffness, unbalance_solved, piece_shapes, piece_solved, piece_gram,
+            solved_force, solved_response, unbalance_solved, piece_shapes, piece_solved, piece_gram,
             ring_theta, ring_geometry, rail_index, journal_points, contact, defect_v, defect_d, irr_v, irr_d,
             irr_grid, creep, creep_on, speed, journal, anchor_velocity, rtol, max_iter,
             out_t, out_x, out_v, out_contact, out_journal, peak):
     """Advance ``n_steps`` steps of h (s) from t = first_step h, in place on x, v, v̇, a and g; record
-    every ``record_every``-th step into the out arrays (from row 0). ``piece_solved`` (pieces, n)
-    holds S⁻¹ E_p and ``piece_gram`` (pieces, pieces) E_pᵀ S⁻¹ E_q for every piece, so a step
-    gathers what its active pieces need instead of forming S⁻¹ Lᵀ. Returns (records, Newton
-    iterations, status): status 0, or the step (1-based) whose Newton iteration failed."""
+    every ``record_every``-th step into the out arrays (from row 0). ``solved_response`` (n, 2n) is
+    [S⁻¹C  S⁻¹K], ``piece_solved`` (pieces, n) holds S⁻¹ E_p and ``piece_gram`` (pieces, pieces)
+    E_pᵀ S⁻¹ E_q for every piece, so a step gathers what its active pieces need instead of forming
+    S⁻¹ Lᵀ. Returns (records, Newton iterations, status): status 0, or the step (1-based) whose
+    Newton iteration failed.
+
+    Per step: the free response A₀, the rows and Z, then the linear rows (journals, couplings)
+    condensed onto the contacts' (their forces g_L = e + F g_N are exact for any contact forces
+    g_N), then Newton over the 4·wheels + 1 contact rows alone, then the correction of A."""
     am, af, beta, gamma = coefficients[0], coefficients[1], coefficients[2], coefficients[3]
     n = x.size
     nz = n - 6 - m
@@ -408,44 +521,63 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     iterations = 0
     nc = ring_theta.shape[0]
     nj = journal_points.shape[0]
-    rp = ROWS_PER_CONTACT * nc
-    k = rp + 1 + ROWS_PER_JOURNAL * nj + COUPLING_ROWS
-    A0 = np.empty(n)
-    tmp = np.empty(n)
-    law, Gu, Gw = np.zeros(k), np.zeros((k, k)), np.zeros((k, k))
+    k, a = piece_counts(nc, nj)
+    kn = ROWS_PER_CONTACT * nc + 1  # the contacts' rows; the k − kn after them have linear laws
+    kl = k - kn
+    # every array a step needs, once
+    base_a, predicted, A0 = np.empty(n), np.empty(2 * n), np.empty(n)
+    ids = np.zeros(a, dtype=np.int64)
+    C, Ct, Ca = np.zeros((k, a)), np.zeros((k, a)), np.zeros((k, a))
+    w_const, thetas, levers = np.zeros(k), np.zeros(nc), np.zeros((nj, 3))
+    eX, eA, eV = np.zeros(a), np.zeros(a), np.zeros(a)
+    H, Zu, Zw = np.zeros((a, k)), np.zeros((k, k)), np.zeros((k, k))
+    G, gathered = np.zeros((a, a)), np.full(a, -1, dtype=np.int64)
+    g_back, history = np.zeros((2, kn)), 0  # the contacts' forces of the last two steps
+    u0, wv0 = np.zeros(k), np.zeros(k)
+    b_l, bu_l, bw_l = np.zeros(kl), np.zeros(kl), np.zeros(kl)
+    P, condensed = np.zeros((kl, kl)), np.zeros((kl, 1 + kn))
+    Zun, Zwn, un0, wn0 = np.zeros((kn, kn)), np.zeros((kn, kn)), np.zeros(kn), np.zeros(kn)
+    u, w = np.zeros(kn), np.zeros(kn)
+    law, Gu, Gw, J, dg = np.zeros(kn), np.zeros((kn, kn)), np.zeros((kn, kn)), np.zeros((kn, kn)), np.zeros((kn, 1))
+    dgl = np.zeros(kl)
+    T, dT, dTdN = np.zeros(3), np.zeros((3, 3)), np.zeros(3)
     readings = np.zeros((nc, 10))
-    J = np.zeros((k, k))
     for step in range(1, n_steps + 1):
         t = (first_step + step) * h  # as the full model's t: a count of steps times h
-        base_a = (af * vdot - am * accel) / (1 - am)
-        X0 = x + h * v + h * h * (0.5 - beta) * accel + h * h * beta * base_a
-        V0 = v + h * (1 - gamma) * accel
+        # predictors V₀ (first half of ``predicted``) and X₀ (second half)
+        for j in range(n):
+            base_a[j] = (af * vdot[j] - am * accel[j]) / (1 - am)
+            predicted[j] = v[j] + h * (1 - gamma) * accel[j]
+            predicted[n + j] = x[j] + h * v[j] + h * h * (0.5 - beta) * accel[j] + h * h * beta * base_a[j]
         psi_nominal = psi0 + omega * t
-        psi = psi_nominal + X0[4]
+        psi = psi_nominal + predicted[n + 4]
         # A0 = S⁻¹ (f₀ + f_u − C V₀ − K X₀), f_u the unbalance Ω² A c_radial turning with the body
-        _matvec(solved_damping, V0, A0, False)
-        _matvec(solved_stiffness, X0, tmp, False)
+        _free_response(solved_response, predicted, A0)
         cu, su = np.cos(psi), np.sin(psi)
         for j in range(n):
-            A0[j] = solved_force[j] - A0[j] - tmp[j] + cu * unbalance_solved[0, j] + su * unbalance_solved[1, j]
-        ids, C, Ct, Ca, w_const, thetas, levers = piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index,
-                                                             journal_points)
-        a = ids.size
-        eX = piece_dots(ids, X0, m, nz, piece_shapes)
-        eA = piece_dots(ids, A0, m, nz, piece_shapes)
-        eV = piece_dots(ids, V0, m, nz, piece_shapes)
-        # H = G_a C_applyᵀ over the active pieces, then Z = C H and Z̃ = C̃ H
-        H = np.zeros((a, k))
+            A0[j] = solved_force[j] - A0[j] + cu * unbalance_solved[0, j] + su * unbalance_solved[1, j]
+        fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, Ca,
+                        w_const, thetas, levers)
+        piece_dots(ids, predicted[n:], A0, predicted[:n], m, nz, piece_shapes, eX, eA, eV)
+        # G_a = E_aᵀ S⁻¹ E_a gathered from the table only when the active pieces change (a contact
+        # passing a ring node: every few steps), then H = G_a C_applyᵀ, Z = C H and Z̃ = C̃ H
+        changed = False
+        for p in range(a):
+            changed = changed or ids[p] != gathered[p]
+        if changed:
+            for p in range(a):
+                gathered[p] = ids[p]
+                for q in range(a):
+                    G[p, q] = piece_gram[ids[p], ids[q]]
+        H[:] = 0.0
         for col in range(k):
             for q in range(a):
                 cq = Ca[col, q]
                 if cq != 0.0:
                     for p in range(a):
-                        H[p, col] += piece_gram[ids[p], ids[q]] * cq
-        Zu = np.zeros((k, k))
-        Zw = np.zeros((k, k))
-        u0 = np.zeros(k)
-        wv0 = np.zeros(k)
+                        H[p, col] += G[p, q] * cq
+        Zu[:] = 0.0
+        Zw[:] = 0.0
         for row in range(k):
             acc_x = acc_a = acc_v = acc_tx = acc_ta = 0.0
             for p in range(a):
@@ -467,33 +599,81 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             for col in range(k):
                 Zw[row, col] = cv * Zu[row, col] + cx * Zw[row, col]
                 Zu[row, col] *= cx
+        # u = u₀ + Zu g, w = w₀ + Zw g. The linear rows' forces g_L = b + β_u u_L + β_w w_L solve
+        # (I − P_LL) g_L = c + P_LN g_N with P = β_u Zu_L + β_w Zw_L: g_L = e + F g_N, and the
+        # contacts' rows see u_N = u₀_N + Zu_NL e + (Zu_NN + Zu_NL F) g_N (w alike)
+        linear_laws(t, journal, levers, anchor_velocity, b_l, bu_l, bw_l)
+        for i in range(kl):
+            r = kn + i
+            condensed[i, 0] = b_l[i] + bu_l[i] * u0[r] + bw_l[i] * wv0[r]
+            for col in range(k):
+                value = bu_l[i] * Zu[r, col] + bw_l[i] * Zw[r, col]
+                if col < kn:
+                    condensed[i, 1 + col] = value
+                else:
+                    P[i, col - kn] = -value
+            P[i, i] += 1.0
+        condensed, ok_solve = _solve_columns(P, condensed)
+        if not ok_solve:
+            return records, iterations, step
+        for i in range(kn):
+            un0[i], wn0[i] = u0[i], wv0[i]
+            for col in range(kn):
+                Zun[i, col], Zwn[i, col] = Zu[i, col], Zw[i, col]
+            for j in range(kl):
+                zu, zw = Zu[i, kn + j], Zw[i, kn + j]
+                un0[i] += zu * condensed[j, 0]
+                wn0[i] += zw * condensed[j, 0]
+                for col in range(kn):
+                    Zun[i, col] += zu * condensed[j, 1 + col]
+                    Zwn[i, col] += zw * condensed[j, 1 + col]
+        # the contacts' forces start from their quadratic extrapolation over the last three steps:
+        # in smooth rolling it is within the Newton tolerance, and one iteration does
+        for i in range(kn):
+            now = g[i]
+            if history >= 2:
+                g[i] = 3.0 * now - 3.0 * g_back[0, i] + g_back[1, i]
+            elif history == 1:
+                g[i] = 2.0 * now - g_back[0, i]
+            g_back[1, i] = g_back[0, i]
+            g_back[0, i] = now
+        history = min(history + 1, 2)
         converged = False
-        u, w = np.empty(k), np.empty(k)
         previous_size = 1.0
         for it in range(max_iter):
             iterations += 1
-            u[:] = u0
-            w[:] = wv0
-            _matvec(Zu, g, u, True)
-            _matvec(Zw, g, w, True)
-            point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on,
-                       speed, journal, levers, anchor_velocity, law, Gu, Gw, readings)
+            u[:] = un0
+            w[:] = wn0
+            _matvec(Zun, g[:kn], u, True)
+            _matvec(Zwn, g[:kn], w, True)
+            contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on,
+                         speed, law, Gu, Gw, readings, T, dT, dTdN)
             # J = I − Φ_u Zu − Φ_w Zw, over the few non-zero law derivatives
             J[:] = 0.0
-            for i in range(k):
+            for i in range(kn):
                 J[i, i] = 1.0
-                for p in range(k):
+                dg[i, 0] = law[i] - g[i]
+                for p in range(kn):
                     du, dw = Gu[i, p], Gw[i, p]
                     if du != 0.0:
-                        for j in range(k):
-                            J[i, j] -= du * Zu[p, j]
+                        for j in range(kn):
+                            J[i, j] -= du * Zun[p, j]
                     if dw != 0.0:
-                        for j in range(k):
-                            J[i, j] -= dw * Zw[p, j]
-            dg, ok_solve = _solve_small(J, law - g)
+                        for j in range(kn):
+                            J[i, j] -= dw * Zwn[p, j]
+            dg, ok_solve = _solve_columns(J, dg)
             if not ok_solve:
                 return records, iterations, step
-            g += dg
+            for i in range(kn):
+                g[i] += dg[i, 0]
+            for i in range(kl):
+                acc = condensed[i, 0]
+                acc_d = 0.0
+                for col in range(kn):
+                    acc += condensed[i, 1 + col] * g[col]
+                    acc_d += condensed[i, 1 + col] * dg[col, 0]
+                g[kn + i] = acc
+                dgl[i] = acc_d
             scale = 0.0
             for i in range(k):
                 scale = max(scale, abs(g[i]))
@@ -502,7 +682,8 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             # estimate ρ/(1 − ρ) |δ_i| of the corrections still to come (as DASSL's Newton test)
             size = 0.0
             for i in range(k):
-                size = max(size, abs(dg[i]) / (rtol * (abs(g[i]) + 1e-3 * scale) + 1e-9))
+                correction = dg[i, 0] if i < kn else dgl[i - kn]
+                size = max(size, abs(correction) / (rtol * (abs(g[i]) + 1e-3 * scale) + 1e-9))
             factor = 1.0
             if it > 0:
                 rate = size / max(previous_size, 1e-300)
@@ -513,17 +694,10 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
                 break
         if not converged:
             return records, iterations, step
-        # A = A0 + S⁻¹ (Σ aₖ gₖ) = A0 + Σ_p (C_applyᵀ g)_p S⁻¹ E_p
-        for p in range(a):
-            weight = 0.0
-            for row in range(k):
-                weight += Ca[row, p] * g[row]
-            if weight != 0.0:
-                for j in range(n):
-                    A0[j] += weight * piece_solved[ids[p], j]
+        _add_point_forces(A0, Ca, g, ids, piece_solved)
         for j in range(n):
-            x[j] = X0[j] + cx * A0[j]
-            v[j] = V0[j] + cv * A0[j]
+            x[j] = predicted[n + j] + cx * A0[j]
+            v[j] = predicted[j] + cv * A0[j]
             vdot[j] = A0[j]
             accel[j] = base_a[j] + ratio * A0[j]
         # the readings of the last iteration stand for the converged step (within the Newton tolerance)
@@ -536,6 +710,6 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             out_contact[records] = readings
             for ji in range(nj):
                 for comp in range(3):
-                    out_journal[records, ji, comp] = law[rp + 1 + 3 * ji + comp]
+                    out_journal[records, ji, comp] = g[kn + 3 * ji + comp]
             records += 1
     return records, iterations, 0

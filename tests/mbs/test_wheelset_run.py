@@ -373,3 +373,80 @@ def test_linear_model_refuses_what_it_does_not_model(body, tmp_path):
             linear_rolling.linearise(wm, state, sc)
     finally:
         frame.body = original
+
+
+def _dense_steps(lin, x, v, sc, n_steps):
+    """The linear model's generalized-α steps solved over all its coordinates: a dense Newton for
+    the step's acceleration A with the laws' derivatives, rows taken at the predicted spin angle
+    as the kernel does. Returns the coordinates and normal forces after each step."""
+    import math
+
+    from mbs import linear_rolling
+    from mbs.integrator import GeneralizedAlpha
+    from mbs.rolling_kernels import point_laws
+
+    am, af, beta, gamma = GeneralizedAlpha(rho_inf=sc.rho_inf).coefficients
+    h = sc.step
+    ratio = (1 - af) / (1 - am)
+    cx, cv = h * h * beta * ratio, h * gamma
+    M, C, K, f, d = lin.mass, lin.damping, lin.stiffness, lin.force, lin.data
+    vdot = linear_rolling.acceleration(lin, 0.0, x, v)
+    accel = vdot.copy()
+    out_x, out_n = [], []
+    for step in range(1, n_steps + 1):
+        t = step * h
+        base = (af * vdot - am * accel) / (1 - am)
+        X0 = x + h * v + h * h * (0.5 - beta) * accel + h * h * beta * base
+        V0 = v + h * (1 - gamma) * accel
+        psi_nominal = lin.psi0 + lin.omega * t
+        psi = psi_nominal + X0[4]
+        L, Lt, La, w0, levers = linear_rolling.rows(lin, psi)
+        k = L.shape[0]
+        unbalance = math.cos(psi) * d["unbalance"][0] + math.sin(psi) * d["unbalance"][1]
+        A = vdot.copy()
+        for _ in range(30):
+            x1, v1 = X0 + cx * A, V0 + cv * A
+            g, Gu, Gw, readings = np.zeros(k), np.zeros((k, k)), np.zeros((k, k)), np.zeros((len(lin.data["contact"]), 10))
+            point_laws(L @ x1, L @ v1 + Lt @ x1 + w0, t, psi_nominal, d["contact"], d["defect_v"], d["defect_d"],
+                       d["irr_v"], d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"], levers,
+                       d["anchor_velocity"], g, Gu, Gw, readings)
+            residual = M @ A + C @ v1 + K @ x1 - f - unbalance - La.T @ g
+            jacobian = M + cv * C + cx * K - La.T @ (Gu @ (cx * L) + Gw @ (cv * L + cx * Lt))
+            dA = np.linalg.solve(jacobian, -residual)
+            A = A + dA
+            if np.abs(dA).max() <= 1e-14 * np.abs(A).max():
+                break
+        x, v = X0 + cx * A, V0 + cv * A
+        accel, vdot = base + ratio * A, A
+        out_x.append(x)
+        out_n.append(readings[:, 0])
+    return np.array(out_x), np.array(out_n)
+
+
+def test_linear_model_kernel_is_its_generalized_alpha_step(body, tmp_path):
+    """The compiled step (point forces alone, the journal and coupling rows condensed onto the
+    contacts', the pieces' table gathered when the contact passes a ring node, extrapolated
+    starting forces) against the same generalized-α step solved densely over every coordinate,
+    150 steps through a 50 mm flat's impact at 400 km/h, co-running track and creep forces."""
+    from mbs import linear_rolling
+
+    sc = dataclasses.replace(scenario(tmp_path, speed=400.0, duration=150e-5, flat=0.05, centre=176.0),
+                             model="linear", output_every=1)
+    wm, state = steady_rolling(build_model(body, sc), sc.speed)
+    lin = linear_rolling.linearise(wm, state, sc)
+    x, v = linear_rolling.coordinates(lin, state)
+    chunks = []
+    linear_rolling.run(lin, x, v, sc, chunk_records=64, on_chunk=lambda s, done: chunks.append(s))
+    kernel_x = np.concatenate([np.column_stack([c["r"], c["q"], c["z"]]) for c in chunks])
+    kernel_n = np.concatenate([c["contact/normal_force"] for c in chunks])
+    theta = np.concatenate([c["contact/theta"] for c in chunks])
+    dense_x, dense_n = _dense_steps(lin, x, v, sc, sc.n_steps)
+    dense_x = np.column_stack([dense_x[:, :3], dense_x[:, 6:]])
+    ring = body.rings[0].theta
+    assert np.ptp(theta[:, 0]) > 2 * np.max(np.diff(ring))  # the contacts passed ring nodes
+    assert kernel_n.max() > 2 * kernel_n[0].max()  # and the flat's impact
+    moved = np.abs(dense_x - dense_x[0]).max(axis=0) + 1e-300
+    print(f"kernel against dense step: normal force {np.abs(kernel_n - dense_n).max() / dense_n.max():.2e} of the "
+          f"peak, coordinates {(np.abs(kernel_x - dense_x).max(axis=0) / moved).max():.2e} of their motion")
+    assert np.abs(kernel_n - dense_n).max() <= 1e-6 * dense_n.max()
+    assert np.all(np.abs(kernel_x - dense_x).max(axis=0) <= 1e-5 * moved + 1e-12)
