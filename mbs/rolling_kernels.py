@@ -16,9 +16,12 @@ along one vector and act along another (the force along aₖ: Σₖ aₖ gₖ).
 A generalized-α step (the same scheme and coefficients as :mod:`mbs.integrator`) makes the step's
 acceleration A = S⁻¹ (f − C V₀ − K X₀) + Σₖ S⁻¹aₖ gₖ with the constant S = M + hγ C + h²β' K,
 so the unknowns reduce to the k point forces, u = u₀ + h²β' Z g and w = w₀ + (hγ Z + h²β' Z̃) g
-with Z = L S⁻¹ Aᵀ, Z̃ = L̃ S⁻¹ Aᵀ (L, L̃, A the rows lₖ, l̃ₖ, aₖ); Newton solves
-g = Φ(u(g), w(g)) for those k unknowns only.
-Nothing is left out of that solve: the step is the exact generalized-α step of the linear model.
+with Z = L S⁻¹ Aᵀ, Z̃ = L̃ S⁻¹ Aᵀ (L, L̃, A the rows lₖ, l̃ₖ, aₖ). The journal springs and
+the coupling rows have linear laws, so each step eliminates them exactly (their forces are an
+affine function of the contacts'), and Newton solves g = Φ(u(g), w(g)) for the 4·wheels + 1
+contact rows alone. Nothing is left out of that solve: the step is the exact generalized-α step
+of the linear model (``tests/mbs/test_wheelset_run.py`` checks it against a dense solve over
+every coordinate).
 """
 
 from __future__ import annotations
