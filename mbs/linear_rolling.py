@@ -130,8 +130,11 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
             g = np.asarray(element.g, float)
             f[:3] += body.mass * g
             f[3:6] += np.cross(c_axial, g)
-        elif isinstance(element, BodyTorque):
-            f[3:6] += float(element.torque(0.0)) * np.asarray(element.axis, float)
+        elif isinstance(element, BodyTorque):  # body-fixed: constant in the body frame of q
+            moment = float(element.torque(0.0)) * np.asarray(element.axis, float)
+            f[3:6] += moment
+            if element.rotation is not None:
+                f[e] += element.rotation.T @ moment
         elif isinstance(element, CoRunningTrack):
             p = element.p
             idx = [6 + m + element.rail, 6 + m + element.sleeper]

@@ -93,17 +93,26 @@ class PointLoad:
         return L.T @ np.asarray(self.force(t), float), None, None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BodyTorque:
     """A prescribed torque T(t) N m about a body-fixed axis (unit, body frame; the axle y by
-    default), such as a traction or braking torque, acting on the rigid rotation only."""
+    default), such as a traction or braking torque.
+
+    Without ``rotation`` it acts on the rigid rotation only. With the rotation shapes (3, m) rad
+    of an interface master node (a gear's or a brake disc's), it acts at that node: its power is
+    T a·(ω + Ψ q̇), so the generalised force is T a on the rotation and T Ψᵀ a on q, and the
+    axle twists between that node and the wheels that react it."""
 
     torque: Callable[[float], float]
     axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    rotation: np.ndarray | None = None
 
     def evaluate(self, model: "BodyModel", t: float, state: State):
         f = np.zeros(model.n)
-        f[3:6] = float(self.torque(t)) * np.asarray(self.axis, float)
+        moment = float(self.torque(t)) * np.asarray(self.axis, float)
+        f[3:6] = moment
+        if self.rotation is not None:
+            f[6:model.frame.n] = self.rotation.T @ moment
         return f, None, None
 
 

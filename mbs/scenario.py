@@ -15,6 +15,8 @@ model = "full"          # or "linear": linearised about steady rolling, microsec
 speed_kmh = 300.0
 axle_load_kn = 140.0    # static vertical load of the axle on the rails, wheelset weight included
 traction_torque_knm = 0.0   # axle torque from t = 0 (traction > 0, braking < 0), kN m
+torque_at = []          # interface master nodes it acts at, shared equally (a gear, the brake
+                        # discs: reduce with --interface); none: on the rigid rotation alone
 
 [suspension]            # primary suspension at each journal, to a bogie frame moving at the speed
 stiffness = [1.0e6, 1.0e6, 1.0e6]   # N/m along x, y, z
@@ -67,7 +69,7 @@ from .contact import TrackParameters
 _KNOWN = {
     "run": {"duration", "step", "rho_inf", "output_every", "modes", "stiffening", "step_control", "tolerance",
             "model"},
-    "vehicle": {"speed_kmh", "axle_load_kn", "traction_torque_knm"},
+    "vehicle": {"speed_kmh", "axle_load_kn", "traction_torque_knm", "torque_at"},
     "suspension": {"stiffness", "damping"},
     "contact": {"hertz", "creep", "friction", "rail_head_radius", "wheel_profile_radius", "young", "poisson"},
     "track": {"model", "rail_mass", "pad_stiffness", "pad_damping", "sleeper_mass", "ballast_stiffness",
@@ -115,6 +117,7 @@ class Scenario:
     young: float = 2.1e11
     poisson: float = 0.28
     traction_torque: float = 0.0  # N m
+    torque_at: tuple[str, ...] = ()  # interfaces the torque acts at, shared equally; () the rigid rotation
     track: str = "rigid"
     track_parameters: TrackParameters = field(default_factory=TrackParameters)
     irregularity: dict | None = None
@@ -226,6 +229,11 @@ def read_scenario(path: str | Path) -> Scenario:
         raise InputError(f"must be in [0, 0.5] (Kalker's table), got {poisson}", source, "contact.poisson")
     torque = _number(source, "vehicle.traction_torque_knm", vehicle.get("traction_torque_knm", 0.0),
                      positive=False) * 1e3
+    torque_at = vehicle.get("torque_at", [])
+    if isinstance(torque_at, str):
+        torque_at = [torque_at]
+    if not isinstance(torque_at, list) or not all(isinstance(name, str) and name for name in torque_at):
+        raise InputError(f"must be a list of interface names, got {torque_at!r}", source, "vehicle.torque_at")
     track = data.get("track", {})
     model = track.get("model", "rigid")
     if model not in ("rigid", "co-running"):
@@ -277,4 +285,4 @@ def read_scenario(path: str | Path) -> Scenario:
                     output_every=every, modes=modes, stiffening=stiffening, step_control=step_control,
                     tolerance=tolerance, model=model_kind, suspension_stiffness=k, suspension_damping=c,
                     hertz=hertz, creep=creep, friction=friction, rail_head_radius=rail_head,
-                    wheel_profile_radius=profile, young=young, poisson=poisson, traction_torque=torque, track=model, track_parameters=params, irregularity=irregularity, defects=tuple(defects), fatigue=fatigue)
+                    wheel_profile_radius=profile, young=young, poisson=poisson, traction_torque=torque, torque_at=tuple(torque_at), track=model, track_parameters=params, irregularity=irregularity, defects=tuple(defects), fatigue=fatigue)

@@ -108,12 +108,30 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
             creep = CreepLaw(curvature_x, curvature_y, scenario.friction, scenario.young, scenario.poisson)
         contacts.append(WheelRailContact(ring, c_h, defect, irregularity, rail, creep, V))
     if scenario.traction_torque:
-        torque = scenario.traction_torque
-        elements.append(BodyTorque(lambda t: torque))
+        elements += _torques(body, scenario)
     elements += contacts
     model = BodyModel(frame, elements, masses)
     radius = float(np.mean([r.radius for r in body.rings]))
     return WheelsetModel(model, tuple(contacts), tuple(suspension), tuple(r.name for r in body.rings), tuple(journals), radius)
+
+
+def _torques(body: Body, scenario: Scenario) -> list[BodyTorque]:
+    """The traction or braking torque: on the rigid rotation, or shared equally by the interface
+    master nodes of ``vehicle.torque_at`` through their rotation shapes."""
+    torque = scenario.traction_torque
+    if not scenario.torque_at:
+        return [BodyTorque(lambda t: torque)]
+    names = [p.name for p in body.interfaces if p.rotation is not None]
+    share = torque / len(scenario.torque_at)
+    torques = []
+    for name in scenario.torque_at:
+        point = next((p for p in body.interfaces if p.name == name), None)
+        if point is None or point.rotation is None:
+            what = "has no rotations (a node set)" if point is not None else "is not in the body file"
+            raise InputError(f"interface {name!r} {what}; master nodes with rotations: {', '.join(names) or 'none'}",
+                             scenario.source, "vehicle.torque_at")
+        torques.append(BodyTorque(lambda t: share, rotation=point.rotation))
+    return torques
 
 
 #: steps per period of the wheel-on-rail contact resonance at least: fewer cannot follow the

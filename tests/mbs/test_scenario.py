@@ -35,6 +35,7 @@ BASE = RUN + "[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n"
     (RUN + "model = 'fast'\n[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n", "s.toml: run.model: must be \"full\" or \"linear\""),
     (RUN + "model = 'linear'\nstep_control = true\n[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n",
      "s.toml: run.step_control: the linear model runs at a fixed step"),
+    (BASE + "torque_at = [3]\n", "s.toml: vehicle.torque_at: must be a list of interface names"),
 ])
 def test_bad_scenarios_are_named(tmp_path, text, message):
     path = tmp_path / "s.toml"

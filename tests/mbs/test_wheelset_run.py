@@ -450,3 +450,63 @@ def test_linear_model_kernel_is_its_generalized_alpha_step(body, tmp_path):
           f"peak, coordinates {(np.abs(kernel_x - dense_x).max(axis=0) / moved).max():.2e} of their motion")
     assert np.abs(kernel_n - dense_n).max() <= 1e-6 * dense_n.max()
     assert np.all(np.abs(kernel_x - dense_x).max(axis=0) <= 1e-5 * moved + 1e-12)
+
+
+def test_torque_at_an_interface_does_its_work_and_twists_the_axle(body):
+    """A torque T(t) about the axle at the left journal's master node of the free wheelset at rest
+    (no spin, no contact): the energy it gives the body equals its work ∫ T e_y·(ω + Ψ q̇) dt
+    within 1e-4 of the energy, and a real share of it is strain energy (the axle twists between
+    that node and the wheels' inertia); on the rigid rotation alone (no shapes) none is."""
+    from mbs.floating_frame import FloatingFrame, State
+    from mbs.integrator import GeneralizedAlpha, integrate
+    from mbs.model import BodyModel, BodyTorque
+
+    rotation = body.interface("journal_left").rotation
+    m = body.n_modes
+
+    def torque(t):
+        return 2.0e4 * np.sin(2 * np.pi * 150.0 * t)
+
+    shares = {}
+    for name, shapes in (("node", rotation), ("rigid", None)):
+        frame = FloatingFrame(body)
+        model = BodyModel(frame, [BodyTorque(torque, rotation=shapes)])
+        s0 = State(np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(m), np.zeros(3), np.zeros(3), np.zeros(m))
+        times, power, energy, strain = [], [], [], []
+
+        def record(t, s, vdot):
+            rate = s.omega[1] + (rotation[1] @ s.qd if shapes is not None else 0.0)
+            times.append(t)
+            power.append(torque(t) * rate)
+            energy.append(model.energy(s))
+            strain.append(frame.strain_energy(s))
+
+        integrate(model, s0, 0.01, 5e-6, GeneralizedAlpha(rho_inf=1.0, rtol=1e-12), record=record)
+        work = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(times) * (np.array(power[1:]) + np.array(power[:-1])))])
+        energy = np.array(energy) - energy[0]
+        mismatch = np.abs(energy - work).max() / energy.max()
+        shares[name] = max(strain) / energy.max()
+        print(f"torque at {name}: energy against work {mismatch:.2e}, largest strain energy "
+              f"{shares[name]:.2e} of the energy")
+        assert mismatch <= 1e-4
+    assert shares["node"] > 1e-3 and shares["rigid"] < 1e-9
+
+
+def test_linear_model_takes_the_torque_at_an_interface(body, tmp_path):
+    """The linear model carries a torque at an interface master node as the full model does: the
+    twist between the journals agrees within 1e-3 on a 2 ms run with 10 kN m at the left journal."""
+    from mbs import linear_rolling
+
+    twists = {}
+    for model in ("full", "linear"):
+        sc = dataclasses.replace(scenario(tmp_path, speed=100.0, duration=0.002, track="rigid"), model=model,
+                                 traction_torque=1.0e4, torque_at=("journal_left",))
+        out = tmp_path / f"{model}.h5"
+        run(body, sc, out)
+        with h5py.File(out) as f:
+            q = f["q"][:]
+        difference = body.interface("journal_left").rotation[1] - body.interface("journal_right").rotation[1]
+        twists[model] = q @ difference
+    print(f"twist between the journals: full {twists['full'].mean():.4e} rad, linear {twists['linear'].mean():.4e} rad")
+    assert abs(twists["full"].mean()) > 1e-6
+    assert np.abs(twists["linear"] - twists["full"]).max() <= 1e-3 * np.abs(twists["full"]).max()
