@@ -146,8 +146,6 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
             contacts.append(element)
         else:
             raise InputError(f"the linear model has no {type(element).__name__}", scenario.source, "run.model")
-    if len({len(c.ring.theta) for c in contacts}) != 1:
-        raise InputError("the linear model needs tread rings with the same number of nodes", body.path, "rings")
     if len({s.anchor_velocity for s in springs}) > 1:
         raise InputError("the linear model needs one bogie frame speed for every journal", scenario.source, "suspension")
     am, af, beta, gamma = GeneralizedAlpha(rho_inf=scenario.rho_inf).coefficients
@@ -157,7 +155,15 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
     unbalance = np.zeros((2, n))
     unbalance[0, :3] = omega ** 2 * np.array([c_radial[0], 0.0, c_radial[2]])  # × cos ψ
     unbalance[1, :3] = omega ** 2 * np.array([c_radial[2], 0.0, -c_radial[0]])  # × sin ψ
-    ring_shapes = np.ascontiguousarray(np.stack([c.ring.shapes for c in contacts]), float)  # (w, r, 3, m)
+    # rings padded to the largest node count (a CAD wheelset's two treads rarely mesh alike)
+    ring_nodes = max(len(c.ring.theta) for c in contacts)
+    ring_shapes = np.zeros((len(contacts), ring_nodes, 3, m))  # (w, r, 3, m)
+    ring_theta = np.zeros((len(contacts), ring_nodes))
+    for i, c in enumerate(contacts):
+        count = len(c.ring.theta)
+        ring_shapes[i, :count] = c.ring.shapes
+        ring_theta[i, :count] = c.ring.theta
+        ring_theta[i, count:] = c.ring.theta[-1]
     journal_shapes = np.ascontiguousarray(np.stack([s.shape for s in springs]), float) if springs else np.zeros((0, 3, m))
     defect_v = np.zeros((len(contacts), DEFECT_SAMPLES))
     defect_d = np.zeros_like(defect_v)
@@ -201,8 +207,8 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
         unbalance=unbalance, unbalance_solved=np.ascontiguousarray(unbalance @ S_inv.T),
         piece_vectors=vectors, piece_shapes=np.ascontiguousarray(elastic_pieces),
         piece_solved=np.ascontiguousarray(solved_pieces.T), piece_gram=np.ascontiguousarray(vectors.T @ solved_pieces),
-        ring_theta=np.ascontiguousarray(np.stack([c.ring.theta for c in contacts]), float),
-        ring_geometry=np.array([[c.ring.y, c.ring.radius] for c in contacts]),
+        ring_theta=ring_theta,
+        ring_geometry=np.array([[c.ring.y, c.ring.radius, len(c.ring.theta)] for c in contacts], float),
         rail_index=np.array([-1 if c.rail_index is None else c.rail_index for c in contacts], dtype=np.int64),
         journal_points=np.array([np.asarray(s.x, float) for s in springs]).reshape(-1, 3),
         contact=np.array([[c.c_h, float(c.defect is not None), float(c.irregularity is not None)] for c in contacts]),

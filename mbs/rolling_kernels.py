@@ -187,7 +187,9 @@ def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journ
     """The rows at spin angle ψ as combinations of pieces, written into ids (a,), C (k, a),
     C̃ (k, a), C_apply (k, a), w₀ (k,), the contact angles θ_c (wheels,) and the journals' inertial
     levers X (journals, 3): L = C Eᵀ (what the laws read), L̃ = C̃ Eᵀ and the directions the forces
-    act along C_apply Eᵀ, over the active pieces' vectors E (n, a).
+    act along C_apply Eᵀ, over the active pieces' vectors E (n, a). ring_theta (wheels, r) holds
+    each ring's node angles, padded to the largest count r; ring_geometry (wheels, 3) its lateral
+    position y, radius R and node count.
 
     Slots: 0-5 the unit vectors of r and φ, then one per wheel for its rail coordinate, then per
     wheel the body components x, y, z of the two ring nodes around θ_c, then per journal its
@@ -208,7 +210,8 @@ def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journ
     for ci in range(nc):
         theta = _wrap(np.pi - psi)
         thetas[ci] = theta
-        na, nb, wa, wb = ring_weights(ring_theta[ci], theta)
+        # rings may differ in node count: ring_theta is padded, ring_geometry's third column says how many
+        na, nb, wa, wb = ring_weights(ring_theta[ci, :int(ring_geometry[ci, 2])], theta)
         y, R = ring_geometry[ci, 0], ring_geometry[ci, 1]
         rn, rx, ry, rs = 4 * ci, 4 * ci + 1, 4 * ci + 2, 4 * ci + 3
         rail_slot = 6 + ci

@@ -510,3 +510,26 @@ def test_linear_model_takes_the_torque_at_an_interface(body, tmp_path):
     print(f"twist between the journals: full {twists['full'].mean():.4e} rad, linear {twists['linear'].mean():.4e} rad")
     assert abs(twists["full"].mean()) > 1e-6
     assert np.abs(twists["linear"] - twists["full"]).max() <= 1e-3 * np.abs(twists["full"]).max()
+
+
+def test_linear_model_takes_rings_of_different_node_counts(body, tmp_path):
+    """Tread rings meshed differently (the right ring with every other node, as a CAD wheelset's
+    two treads may come out of the mesher): the linear model runs and follows the full model on
+    the same body, 3 ms at 300 km/h on the co-running track, within 2e-3 of the normal force.
+    Measured: 1.20e-3, as with the rings left equal (1.20e-3: the linearisation's own difference
+    at this speed)."""
+    ring = body.rings[1]
+    thinned = dataclasses.replace(ring, theta=ring.theta[::2], coordinates=ring.coordinates[::2],
+                                  shapes=ring.shapes[::2])
+    uneven = dataclasses.replace(body, rings=(body.rings[0], thinned))
+    assert len(uneven.rings[0].theta) != len(uneven.rings[1].theta)
+    forces = {}
+    for model in ("full", "linear"):
+        sc = dataclasses.replace(scenario(tmp_path, speed=300.0, duration=0.003), model=model)
+        out = tmp_path / f"{model}.h5"
+        run(uneven, sc, out)
+        with h5py.File(out) as f:
+            forces[model] = f["contact/normal_force"][:]
+    gap = np.abs(forces["linear"] - forces["full"]).max() / forces["full"].max()
+    print(f"rings of {len(uneven.rings[0].theta)} and {len(uneven.rings[1].theta)} nodes: normal force {gap:.2e} of its largest")
+    assert gap <= 2e-3
