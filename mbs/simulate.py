@@ -107,7 +107,7 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
         if scenario.creep and V > 0:
             creep = CreepLaw(curvature_x, curvature_y, scenario.friction, scenario.young, scenario.poisson)
         contacts.append(WheelRailContact(ring, c_h, defect, irregularity, rail, creep, V))
-    if scenario.traction_torque:
+    if scenario.traction_torque or scenario.torque_at:  # names checked even with no torque yet
         elements += _torques(body, scenario)
     elements += contacts
     model = BodyModel(frame, elements, masses)
