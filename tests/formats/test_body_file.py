@@ -106,6 +106,10 @@ def corrupt(path, action):
     (lambda f: f.__delitem__("stress/modes"), "stress/modes: missing"),
     (lambda f: f["rotating/gyroscopic"].__setitem__((0, 1), 7.0), "rotating/gyroscopic: not skew-symmetric"),
     (lambda f: f["surface/triangles"].__setitem__((0, 0), 10**6), "surface/triangles: indices outside"),
+    # the links: HDF5's visits settle a sound tree, anything else is walked and named
+    (lambda f: f.__setitem__("modes/alias", h5py.SoftLink("/modes/modal_mass")), "modes/alias: is a soft link"),
+    (lambda f: f.__setitem__("extra", f["modes"]), "links back to an object met before; damaged"),
+    (lambda f: f["modes"].__setitem__("loop", f["/"]), "links back to an object met before; damaged"),
 ])
 def test_corruption_gives_one_format_error_naming_the_dataset(written, action, message):
     _, _, path = written
