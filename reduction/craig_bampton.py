@@ -24,18 +24,24 @@ from wheelflex.threads import reproducible_dense_algebra
 from .basis import ReducedBasis, orthogonalise
 
 
-def constraint_modes(K: sp.spmatrix, boundary: np.ndarray, solver: str | None = None) -> np.ndarray:
-    """Static constraint modes, shape (n, len(boundary)): unit displacement of each interface DOF."""
+def constraint_modes(K: sp.spmatrix, boundary: np.ndarray, solver: str | None = None,
+                     interior_factor=None) -> np.ndarray:
+    """Static constraint modes, shape (n, len(boundary)): unit displacement of each interface DOF.
+
+    ``interior_factor``: a factorisation of K_ii (the DOFs not in ``boundary``, ascending) to use
+    and leave alive; without it one is made and freed here."""
     n = K.shape[0]
     interior = np.setdiff1d(np.arange(n), boundary)
     K = sp.csr_matrix(K)
-    Kii = K[interior][:, interior]
     Kib = K[interior][:, boundary].toarray()
-    factor = factorize(Kii, solver=solver)
+    factor = factorize(K[interior][:, interior], solver=solver) if interior_factor is None else interior_factor
     Psi = np.zeros((n, len(boundary)))
     Psi[boundary, np.arange(len(boundary))] = 1.0
-    Psi[interior] = -factor.solve(Kib)
-    factor.free()
+    try:
+        Psi[interior] = -factor.solve(Kib)
+    finally:
+        if interior_factor is None:
+            factor.free()
     return Psi
 
 
@@ -79,18 +85,26 @@ def craig_bampton(
     if boundary.size + n_modes >= n:
         raise InputError(f"{boundary.size} interface DOFs and {n_modes} modes exceed the model's {n} DOFs",
                          "craig_bampton", "interface_dofs")
+    held = Constraints(n).fix(boundary)
+    interior = held.independent()
+    # the interface holds the body, so K_ii is positive definite: one factorisation of it gives
+    # the constraint modes and serves every fixed-interface eigen solve (shift-invert at 0)
     try:
-        Psi = constraint_modes(K, boundary, solver)
+        factor = factorize(sp.csr_matrix(K)[interior][:, interior], spd=True, solver=solver)
+        Psi = constraint_modes(K, boundary, solver, interior_factor=factor)
     except SolverError:
         raise InputError(
             "the interface does not hold the body (the interior stiffness is singular); "
             "it needs at least three non-collinear nodes with all their DOFs", "craig_bampton", "interface_dofs",
         ) from None
-    held = Constraints(n).fix(boundary)
-    fixed = constrained_modes(K, M, n_modes, held, solver=solver, progress=progress)
-    while fmax_hz is not None and fixed.frequencies_hz[-1] <= fmax_hz and 2 * n_modes + boundary.size < n // 2:
-        n_modes *= 2
-        fixed = constrained_modes(K, M, n_modes, held, solver=solver, progress=progress)
+    try:
+        fixed = constrained_modes(K, M, n_modes, held, shift=0.0, solver=solver, progress=progress, factor=factor)
+        while fmax_hz is not None and fixed.frequencies_hz[-1] <= fmax_hz and 2 * n_modes + boundary.size < n // 2:
+            n_modes *= 2
+            fixed = constrained_modes(K, M, n_modes, held, shift=0.0, solver=solver, progress=progress,
+                                      factor=factor)
+    finally:
+        factor.free()
     keep = slice(None) if fmax_hz is None else fixed.frequencies_hz <= fmax_hz
     parts = [Psi, fixed.shapes[:, keep]] + ([] if extra_vectors is None else [np.asarray(extra_vectors)])
     retained = fixed.frequencies_hz[keep]

@@ -13,6 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from fe.solvers import factorize, free_modes
+from fe.solvers.products import block_product
 from wheelflex.errors import SolverError
 
 from .basis import ReducedBasis, orthogonalise
@@ -61,7 +62,10 @@ class InertiaRelief:
         n = K.shape[0]
         self.block = block
         self.M = M
+        # M X for tall blocks is half of a shifted-factor solve's cost: MKL's threaded product
+        self._M_product = block_product(M)
         self.R = np.asarray(rigid_modes)
+        self._MR = np.asarray(M @ self.R)
         self.shift = shift
         self.tolerance = tolerance
         if shifted is not None:
@@ -87,7 +91,7 @@ class InertiaRelief:
 
     def balance(self, F: np.ndarray) -> np.ndarray:
         """The load minus the rigid-body inertia forces it causes."""
-        return F - self.M @ (self.R @ (self.R.T @ F))
+        return F - self._MR @ (self.R.T @ F)
 
     def solve(self, F, chunk: int | None = None, out: np.ndarray | None = None) -> np.ndarray:
         """Elastic static response (n, k) or (n,) to loads F (N), rigid part removed (m).
@@ -112,21 +116,37 @@ class InertiaRelief:
         self.modes = (np.asarray(shapes), np.asarray(eigenvalues, dtype=float))
 
     def _project(self, u: np.ndarray) -> np.ndarray:
-        return u - self.R @ (self.R.T @ (self.M @ u))
+        return u - self.R @ (self.R.T @ (self._M_product @ u))
+
+    def _projected_with_mass(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(u, M u) for u = (I - R R^T M) s, from one product M s: M u = M s - (M R)(R^T M s)."""
+        Ms = self._M_product @ s
+        coefficients = self.R.T @ Ms
+        s -= self.R @ coefficients
+        Ms -= self._MR @ coefficients
+        return s, Ms
 
     def _elastic_solve(self, F_bal: np.ndarray) -> np.ndarray:
         if not self.owned:
-            u = self._project(self.factor.solve(F_bal))
+            u = self.factor.solve(F_bal)
             if getattr(self, "modes", None) is not None:
+                # the correction lies in the elastic modes' span, which the projection leaves alone
                 Phi, lam = self.modes
                 u += Phi @ ((Phi.T @ F_bal) * (1.0 / lam - 1.0 / (lam - self.shift))[:, None])
+            u, Mu = self._projected_with_mass(u)
             size = max(np.linalg.norm(u), 1e-300)
+            previous = None
             for _ in range(50):
-                u_new = self._project(self.factor.solve(F_bal - self.shift * (self.M @ u)))
+                u_new, Mu_new = self._projected_with_mass(self.factor.solve(F_bal - self.shift * Mu))
                 change = np.linalg.norm(u_new - u) / size
-                u = u_new
-                if change < self.tolerance:
+                u, Mu = u_new, Mu_new
+                # the fixed point is linear: its changes shrink by a constant rate rho, so the error
+                # left is about rho / (1 - rho) times the last change (rho from the last two changes)
+                rate = change / previous if previous else 1.0
+                left = change * rate / (1.0 - rate) if rate < 0.5 else change
+                if change < self.tolerance or left < self.tolerance:
                     return u
+                previous = change
             raise SolverError("static solve on the shifted factor did not converge (a mechanism?)")
         u = np.zeros_like(F_bal)
         u[self.free] = self.factor.solve(F_bal[self.free])

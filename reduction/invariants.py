@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from fe.solvers.products import block_product
+
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,14 +62,16 @@ def mass_invariants(
     Ms = sp.csr_matrix(scalar_mass)
     MX = np.asarray(Ms @ X)  # (N, 3): int rho N_a x dV
     ones = np.asarray(Ms.sum(axis=1)).ravel()  # (N,): int rho N_a dV
-    T = sp.csr_matrix(T)
+    T = block_product(sp.csr_matrix(T))
+    Ms_product = block_product(Ms)
     m = elastic.shape[1]
     S = np.empty((m, 3, 3))
     ct = np.empty((3, m))
     for start in range(0, m, chunk):
-        U = (T @ elastic[:, start:start + chunk]).reshape(n_nodes, 3, -1)  # (N, 3, c)
-        S[start:start + chunk] = np.einsum("ap,arc->cpr", MX, U)
-        ct[:, start:start + chunk] = np.einsum("a,arc->rc", ones, U)
+        U = (T @ np.ascontiguousarray(elastic[:, start:start + chunk])).reshape(n_nodes, -1)  # (N, 3c)
+        c = U.shape[1] // 3
+        S[start:start + chunk] = (MX.T @ U).reshape(3, 3, c).transpose(2, 0, 1)  # sum_a MX[a, p] U[a, r, c]
+        ct[:, start:start + chunk] = (ones @ U).reshape(3, c)
     cr = np.stack([S[:, 1, 2] - S[:, 2, 1], S[:, 2, 0] - S[:, 0, 2], S[:, 0, 1] - S[:, 1, 0]])  # int x x phi
     trace = np.einsum("jpp->j", S)
     eye = np.eye(3)
@@ -80,12 +84,13 @@ def mass_invariants(
     P = np.empty((m, m, 3, 3))
     starts = range(0, m, chunk)
     for a in starts:
-        UA = (T @ elastic[:, a:a + chunk]).reshape(n_nodes, 3, -1)
-        WA = np.stack([Ms @ UA[:, r, :] for r in range(3)], axis=1)  # (N, 3, c): int rho N_a phi_j,r
+        UA = (T @ np.ascontiguousarray(elastic[:, a:a + chunk])).reshape(n_nodes, 3, -1)
+        # (N, 3, c): int rho N_a phi_j,r, the scalar mass acting on every (r, j) column at once
+        WA = (Ms_product @ UA.reshape(n_nodes, -1)).reshape(UA.shape)
         for b in starts:
             if b > a:
                 break
-            UB = UA if b == a else (T @ elastic[:, b:b + chunk]).reshape(n_nodes, 3, -1)
+            UB = UA if b == a else (T @ np.ascontiguousarray(elastic[:, b:b + chunk])).reshape(n_nodes, 3, -1)
             cb, ca = UB.shape[2], WA.shape[2]
             gram = UB.reshape(n_nodes, 3 * cb).T @ WA.reshape(n_nodes, 3 * ca)  # rows (p, i), columns (r, j)
             block = gram.reshape(3, cb, 3, ca).transpose(1, 3, 0, 2)  # P[b-block, a-block] as (i, j, p, r)

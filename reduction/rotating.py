@@ -24,8 +24,10 @@ import scipy.sparse as sp
 from fe.assembly import Materials
 from fe.mesh import Mesh
 from fe.rotating import centrifugal_load, geometric_stiffness, gyroscopic_operator, spin_softening_operator
+from fe.solvers.products import block_product
 from fe.stress import gauss_point_stresses
 
+from .basis import projected
 from .inertia_relief import InertiaRelief
 
 SPIN_AXIS = np.array([0.0, 1.0, 0.0])
@@ -74,21 +76,29 @@ def rotating_terms(
     Tt = T.T.tocsr()
     gyro = gyroscopic_operator(scalar_mass, SPIN_AXIS)
     soft = spin_softening_operator(scalar_mass, SPIN_AXIS)
-    G = _project(T, Tt, gyro, elastic)
-    C = _project(T, Tt, soft, elastic)
+    T_product, Tt_product = block_product(T), block_product(Tt)  # wrapped once for the three projections
+    G = _project(T_product, Tt_product, gyro, elastic, skew=True)
+    C = _project(T_product, Tt_product, soft, elastic)
     L = elastic.T @ (Tt @ (soft @ X))
     H = elastic.T @ (Tt @ (gyro @ X))
     f_c = centrifugal_load(scalar_mass, mesh.nodes, 1.0, SPIN_AXIS)
     u0_q = relief.solve(Tt @ f_c)
     sigma0, _ = gauss_point_stresses(mesh, T @ u0_q, materials)
     K_geo = geometric_stiffness(mesh, sigma0, progress=progress)
-    Ks = _project(T, Tt, K_geo, elastic)
+    Ks = _project(T_product, Tt_product, K_geo, elastic)
     return RotatingTerms(0.5 * (G - G.T), 0.5 * (C + C.T), L, H, 0.5 * (Ks + Ks.T), u0_q)
 
 
-def _project(T: sp.csr_matrix, Tt: sp.csr_matrix, A: sp.spmatrix, V: np.ndarray, chunk: int = 128) -> np.ndarray:
-    """V^T T^T A T V, a column block at a time (no full-DOF copy of the basis)."""
-    out = np.empty((V.shape[1], V.shape[1]))
-    for start in range(0, V.shape[1], chunk):
-        out[:, start:start + chunk] = V.T @ (Tt @ (A @ (T @ V[:, start:start + chunk])))
-    return out
+class _Congruent:
+    """X -> T^T A T X for tall blocks X of coupled-DOF vectors (every product MKL's where it loads)."""
+
+    def __init__(self, T, Tt, A: sp.spmatrix) -> None:
+        self.T, self.Tt, self.A = block_product(T), block_product(Tt), block_product(A)
+
+    def __matmul__(self, X: np.ndarray) -> np.ndarray:
+        return self.Tt @ (self.A @ (self.T @ X))
+
+
+def _project(T, Tt, A: sp.spmatrix, V: np.ndarray, skew: bool = False) -> np.ndarray:
+    """V^T T^T A T V for a symmetric (or skew) A, a column block at a time (no full-DOF copy of the basis)."""
+    return projected(_Congruent(T, Tt, A), V, chunk=128, skew=skew)

@@ -339,18 +339,25 @@ def constrained_modes(
     rigid_tolerance: float = RIGID_TOLERANCE,
     progress: bool = False,
     method: str = "block",
+    factor=None,
 ) -> Modes:
     """The lowest ``n_modes`` elastic modes of a constrained body (u = T v; offsets are ignored).
 
     Rigid-body modes the constraints leave free (a bar held only sideways keeps its axial
     translation) are found, reported in ``rigid_shapes`` and not counted in ``n_modes``.
+
+    ``factor``: a factorisation of K_r - shift M_r on the constrained DOFs, made (and freed) by the
+    caller, who can then share it between several solves (a held body may use shift = 0).
     """
     Kr, T, _ = reduce_system(K, constraints)
     Mr = reduce_system(M, constraints)[0]
+    if factor is not None and getattr(factor, "n", Kr.shape[0]) != Kr.shape[0]:
+        raise ValueError(f"the factor has {factor.n} rows, the constrained system {Kr.shape[0]}")
     # enough vectors to step past any remaining rigid modes (at most six)
     k = min(n_modes + 6, Kr.shape[0] - 1)
     timings: dict = {}
-    vals, vecs, name, count = _shift_invert(Kr, Mr, k, shift, solver, progress, method, timings=timings)
+    vals, vecs, name, count = _shift_invert(Kr, Mr, k, shift, solver, progress, method, timings=timings,
+                                            factor=factor)
     rigid = np.abs(vals) < rigid_threshold(Kr, Mr, rigid_tolerance)
     elastic = np.flatnonzero(~rigid)[:n_modes]
     if elastic.size < n_modes:

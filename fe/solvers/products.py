@@ -84,10 +84,11 @@ class MklProduct:
             self._handle = None
 
 
-def block_product(A: sp.spmatrix):
-    """``A`` wrapped for fast ``A @ X``: MKL when it loads, else the scipy CSR matrix itself."""
-    if isinstance(A, MklProduct) or _mkl_sparse() is None:
-        return A
+def block_product(A):
+    """A sparse ``A`` wrapped for fast ``A @ X``: MKL when it loads, else the scipy CSR matrix
+    itself; anything else (an :class:`MklProduct`, an operator with ``@``) as it is."""
+    if not sp.issparse(A) or _mkl_sparse() is None:
+        return A  # already wrapped, an operator of its own, or no MKL
     try:
         return MklProduct(A)
     except RuntimeError:

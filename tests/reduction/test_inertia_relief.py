@@ -89,6 +89,14 @@ def test_shifted_factor_gives_the_same_static_responses_as_a_support(cylinder_mo
     supported.close()
     shifted.close()  # leaves the shared factor alive
     assert np.allclose(factor.solve(F[:, 0]), factor.solve(F[:, 0]))
+    # as the reduction uses it: the lowest free modes given, whose part is then exact from the start
+    # (the fixed point stops on its observed contraction rate, which must not stop it early)
+    modes = free_modes(K, M, 8, rigid_modes=rigid, factor=factor)
+    shifted = InertiaRelief.on_shifted_factor(K, M, rigid, factor, DEFAULT_SHIFT, block=5)
+    shifted.use_modes(modes.shapes, (2 * np.pi * modes.frequencies_hz) ** 2)
+    c = shifted.solve(F)
+    assert np.linalg.norm(a - c) < 1e-10 * np.linalg.norm(a)
+    assert np.abs(rigid.T @ (M @ c)).max() < 1e-12 * np.abs(c).max()  # no rigid part left
     factor.free()
 
 
