@@ -39,10 +39,16 @@ fem = assemble(mesh, materials)
 t_assemble = time.perf_counter() - t0 - t_read
 options = ReductionOptions(method="irm", n_modes=60, tread_harmonics=4, eigen_method={eigen!r},
                            rhs_block={block}, check_modes=None)
-body = reduce_model(fem, materials, options)
+import io, re, sys
+_log, _stderr = io.StringIO(), sys.stderr
+sys.stderr = _log  # the steps' "done in" lines (and the progress bars) go here, not to the terminal
+body = reduce_model(fem, materials, options, progress=True)
+sys.stderr = _stderr
 t = time.perf_counter() - t0
+steps = {{m.group(1): float(m.group(2)) for m in (re.fullmatch(r"(.+): done in ([0-9.]+) s", line.strip())
+                                                 for line in re.split(r"[\\r\\n]", _log.getvalue())) if m}}
 print(json.dumps({{"seconds": t, "read_s": t_read, "assemble_s": t_assemble, "peak_gib": peak_gib(),
-                  "n_dofs": mesh.n_dofs, "vectors": int(body.eigenvalues.size), "dropped": body.dropped,
+                  "steps_s": steps, "n_dofs": mesh.n_dofs, "vectors": int(body.eigenvalues.size), "dropped": body.dropped,
                   "frequencies_hz": [float(f) for f in body.frequencies_hz[:12]],
                   "torsion_stiffness": body.flexibility.torsion_stiffness,
                   "stress_nodes": int(body.stress_nodes.size),

@@ -62,8 +62,7 @@ class InertiaRelief:
         n = K.shape[0]
         self.block = block
         self.M = M
-        # M X for tall blocks is half of a shifted-factor solve's cost: MKL's threaded product
-        self._M_product = block_product(M)
+        self._M_copy = None
         self.R = np.asarray(rigid_modes)
         self._MR = np.asarray(M @ self.R)
         self.shift = shift
@@ -115,6 +114,14 @@ class InertiaRelief:
         first mode not given, so the fixed point needs one or two steps instead of three or four."""
         self.modes = (np.asarray(shapes), np.asarray(eigenvalues, dtype=float))
 
+    @property
+    def _M_product(self):
+        """M for tall blocks (MKL's threaded product: M X costs half a shifted-factor solve),
+        made at the first solve, so that an eigen solve run before it does not hold a second copy."""
+        if self._M_copy is None:
+            self._M_copy = block_product(self.M)
+        return self._M_copy
+
     def _project(self, u: np.ndarray) -> np.ndarray:
         return u - self.R @ (self.R.T @ (self._M_product @ u))
 
@@ -153,7 +160,8 @@ class InertiaRelief:
         return self._project(u)
 
     def close(self) -> None:
-        """Free the factor if this object made it."""
+        """Free the copy of M for the products, and the factor if this object made it."""
+        self._M_copy = None
         if self.owned:
             self.factor.free()
 
