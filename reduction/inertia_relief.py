@@ -13,6 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from fe.solvers import factorize, free_modes
+from fe.solvers.dense import tall_subtract
 from fe.solvers.products import block_product
 from wheelflex.errors import SolverError
 
@@ -126,11 +127,12 @@ class InertiaRelief:
         return u - self.R @ (self.R.T @ (self._M_product @ u))
 
     def _projected_with_mass(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(u, M u) for u = (I - R R^T M) s, from one product M s: M u = M s - (M R)(R^T M s)."""
+        """(u, M u) for u = (I - R R^T M) s, in place on s, from one product M s:
+        M u = M s - (M R)(R^T M s)."""
         Ms = self._M_product @ s
         coefficients = self.R.T @ Ms
-        s -= self.R @ coefficients
-        Ms -= self._MR @ coefficients
+        tall_subtract(s, self.R, coefficients)
+        tall_subtract(Ms, self._MR, coefficients)
         return s, Ms
 
     def _elastic_solve(self, F_bal: np.ndarray) -> np.ndarray:
@@ -139,14 +141,21 @@ class InertiaRelief:
             if getattr(self, "modes", None) is not None:
                 # the correction lies in the elastic modes' span, which the projection leaves alone
                 Phi, lam = self.modes
-                u += Phi @ ((Phi.T @ F_bal) * (1.0 / lam - 1.0 / (lam - self.shift))[:, None])
+                tall_subtract(u, Phi, -(Phi.T @ F_bal) * (1.0 / lam - 1.0 / (lam - self.shift))[:, None])
             u, Mu = self._projected_with_mass(u)
             size = max(np.linalg.norm(u), 1e-300)
             previous = None
             for _ in range(50):
-                u_new, Mu_new = self._projected_with_mass(self.factor.solve(F_bal - self.shift * Mu))
-                change = np.linalg.norm(u_new - u) / size
-                u, Mu = u_new, Mu_new
+                # the next load F - shift M u is built in M u's memory, and the change in u's: with
+                # the factor alive, every (n, k) block held here counts towards the peak
+                Mu *= -self.shift
+                Mu += F_bal
+                solved = self.factor.solve(Mu)
+                del Mu
+                u_new, Mu = self._projected_with_mass(solved)
+                u -= u_new
+                change = np.linalg.norm(u) / size
+                u = u_new
                 # the fixed point is linear: its changes shrink by a constant rate rho, so the error
                 # left is about rho / (1 - rho) times the last change (rho from the last two changes)
                 rate = change / previous if previous else 1.0

@@ -51,9 +51,12 @@ class MklProduct:
         A = sp.csr_matrix(A, dtype=np.float64)
         A.sort_indices()
         self.shape = A.shape
-        self._indptr = A.indptr.astype(np.int32)
-        self._indices = A.indices.astype(np.int32)
+        # scipy's own arrays where they already are int32 and float64 (no second copy of a large
+        # matrix), so A must not be changed in place while this object lives
+        self._indptr = A.indptr.astype(np.int32, copy=False)
+        self._indices = A.indices.astype(np.int32, copy=False)
         self._data = np.ascontiguousarray(A.data)
+        self._matrix = A  # keeps the arrays MKL points to alive
         self._handle = ctypes.c_void_p()
         status = self._lib.mkl_sparse_d_create_csr(
             ctypes.byref(self._handle), 0, A.shape[0], A.shape[1], self._indptr.ctypes.data,
