@@ -89,10 +89,13 @@ def craig_bampton(
     interior = held.independent()
     # the interface holds the body, so K_ii is positive definite: one factorisation of it gives
     # the constraint modes and serves every fixed-interface eigen solve (shift-invert at 0)
+    factor = None
     try:
         factor = factorize(sp.csr_matrix(K)[interior][:, interior], spd=True, solver=solver)
         Psi = constraint_modes(K, boundary, solver, interior_factor=factor)
     except SolverError:
+        if factor is not None:
+            factor.free()
         raise InputError(
             "the interface does not hold the body (the interior stiffness is singular); "
             "it needs at least three non-collinear nodes with all their DOFs", "craig_bampton", "interface_dofs",
