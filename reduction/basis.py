@@ -74,7 +74,7 @@ def projected(A, Q: np.ndarray, chunk: int = 128, skew: bool = False) -> np.ndar
     out = np.empty((m, m))
     for start in range(0, m, chunk):
         stop = min(start + chunk, m)
-        AQ = A @ np.ascontiguousarray(Q[:, start:stop])
+        AQ = A @ Q[:, start:stop]
         out[:stop, start:stop] = Q[:, :stop].T @ AQ
         out[start:stop, :start] = sign * out[:start, start:stop].T
     return 0.5 * (out + sign * out.T)

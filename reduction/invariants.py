@@ -68,7 +68,7 @@ def mass_invariants(
     S = np.empty((m, 3, 3))
     ct = np.empty((3, m))
     for start in range(0, m, chunk):
-        U = (T @ np.ascontiguousarray(elastic[:, start:start + chunk])).reshape(n_nodes, -1)  # (N, 3c)
+        U = (T @ elastic[:, start:start + chunk]).reshape(n_nodes, -1)  # (N, 3c)
         c = U.shape[1] // 3
         S[start:start + chunk] = (MX.T @ U).reshape(3, 3, c).transpose(2, 0, 1)  # sum_a MX[a, p] U[a, r, c]
         ct[:, start:start + chunk] = (ones @ U).reshape(3, c)
@@ -84,13 +84,13 @@ def mass_invariants(
     P = np.empty((m, m, 3, 3))
     starts = range(0, m, chunk)
     for a in starts:
-        UA = (T @ np.ascontiguousarray(elastic[:, a:a + chunk])).reshape(n_nodes, 3, -1)
+        UA = (T @ elastic[:, a:a + chunk]).reshape(n_nodes, 3, -1)
         # (N, 3, c): int rho N_a phi_j,r, the scalar mass acting on every (r, j) column at once
         WA = (Ms_product @ UA.reshape(n_nodes, -1)).reshape(UA.shape)
         for b in starts:
             if b > a:
                 break
-            UB = UA if b == a else (T @ np.ascontiguousarray(elastic[:, b:b + chunk])).reshape(n_nodes, 3, -1)
+            UB = UA if b == a else (T @ elastic[:, b:b + chunk]).reshape(n_nodes, 3, -1)
             cb, ca = UB.shape[2], WA.shape[2]
             gram = UB.reshape(n_nodes, 3 * cb).T @ WA.reshape(n_nodes, 3 * ca)  # rows (p, i), columns (r, j)
             block = gram.reshape(3, cb, 3, ca).transpose(1, 3, 0, 2)  # P[b-block, a-block] as (i, j, p, r)

@@ -86,7 +86,7 @@ def rotating_terms(
     sigma0, _ = gauss_point_stresses(mesh, T @ u0_q, materials)
     K_geo = geometric_stiffness(mesh, sigma0, progress=progress)
     Ks = _project(T_product, Tt_product, K_geo, elastic)
-    return RotatingTerms(0.5 * (G - G.T), 0.5 * (C + C.T), L, H, 0.5 * (Ks + Ks.T), u0_q)
+    return RotatingTerms(G, C, L, H, Ks, u0_q)  # projected() returns them exactly (skew-)symmetric
 
 
 class _Congruent:
