@@ -27,14 +27,18 @@ from .dense import tall_matmul, tall_rmul_inplace, tall_subtract
 from .products import block_product
 
 
-def m_orthonormalise_gram(X: np.ndarray, MX: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Q with Q^T M Q = I spanning X, from Gram matrices only (Cholesky QR twice, rank-revealing).
+def m_orthonormalise_gram(X: np.ndarray, MX: np.ndarray, overwrite: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Q with Q^T M Q = I spanning X, from Gram matrices only (Cholesky QR, twice where needed).
 
     For blocks whose columns are far from dependent (corrections already orthogonalised against
     the basis): the columns are scaled to unit M-norm, directions of the scaled Gram matrix below
     1e-13 of its largest eigenvalue are dropped, and a second pass restores orthogonality to
-    rounding. A 1.1 M x 70 block takes well under a second this way against 4 s for a
+    rounding unless the first Gram matrix's eigenvalues lie within a factor 100. A 1.1 M x 70 block takes well under a second this way against 4 s for a
     Householder QR, and no temporary larger than Q.
+
+    ``overwrite``: X and M X may be overwritten; where no direction is dropped Q and M Q are then
+    made in their memory (two fewer tall blocks at the peak of an eigen refinement: 1.2 GB at
+    1.1 M DOF, 70 vectors).
 
     Returns Q (n, k) and M Q.
     """
@@ -46,14 +50,23 @@ def m_orthonormalise_gram(X: np.ndarray, MX: np.ndarray) -> tuple[np.ndarray, np
     w, V = np.linalg.eigh(0.5 * (G + G.T))
     keep = w > 1e-13 * w.max(initial=0.0)
     W = (V[:, keep] / np.sqrt(w[keep])) / d[:, None]
-    Q, MQ = tall_matmul(X, W), tall_matmul(MX, W)
-    L = np.linalg.cholesky(0.5 * (Q.T @ MQ + MQ.T @ Q))
+    if overwrite and live.all() and keep.all():
+        Q, MQ = tall_rmul_inplace(X, W), tall_rmul_inplace(MX, W)
+    else:
+        Q, MQ = tall_matmul(X, W), tall_matmul(MX, W)
+    if keep.all() and w.min() > 1e-2 * w.max():
+        # a block as well conditioned as nearly orthonormal vectors (a single-precision search's
+        # Ritz vectors): one pass leaves Q^T M Q - I near eps * w.max / w.min, ~1e-14, and a second
+        # would cost two more passes over both blocks (2.4 s at 1.1 M DOF, 70 vectors)
+        return Q, MQ
+    G = Q.T @ MQ
+    L = np.linalg.cholesky(0.5 * (G + G.T))
     L_inv_T = sla.solve_triangular(L, np.eye(L.shape[0]), lower=True).T
     return tall_rmul_inplace(Q, L_inv_T), tall_rmul_inplace(MQ, L_inv_T)
 
 
 def m_orthonormalise(
-    X: np.ndarray, MX: np.ndarray, reference: float, rank_tol: float = 1e-12, chunk: int = 65536
+    X: np.ndarray, MX: np.ndarray, reference: float, rank_tol: float | None = None, chunk: int = 65536
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """X = Q R with Q^T M Q = I, stably, given M X.
 
@@ -70,9 +83,16 @@ def m_orthonormalise(
     Q = Q_e (U_r L^-T), M Q = M X (V S^-1 L^-T) are each one pass over the chunks (three passes
     over the block in all, against six when U, M U and Q_e were formed first).
 
+    A float32 X (a single-precision search) gives float32 Q and M Q; the small factorisations are
+    taken in float64 either way. ``rank_tol`` defaults to 1e-12 for float64 and 1e-6 for float32
+    (about 16 float32 roundings: what the reorthogonalisation leaves of a dependent direction).
+
     Returns Q (n, k), M Q and R (k, b).
     """
     n, b = X.shape
+    dtype = X.dtype
+    if rank_tol is None:
+        rank_tol = 1e-6 if dtype == np.float32 else 1e-12
     size = max(chunk, 2 * b)
     bounds = [(s, min(s + size, n)) for s in range(0, n, size)]
     local = []  # per chunk: its orthonormal factor, triangle and q^T (M X) piece
@@ -85,8 +105,8 @@ def m_orthonormalise(
     else:
         Q2, Re = np.linalg.qr(np.vstack([r for _, r, _ in local]))
     offsets = np.cumsum([0] + [r.shape[0] for _, r, _ in local])
-    QtMX = sum(Q2[o:o + r.shape[0]].T @ p for (_, r, p), o in zip(local, offsets[:-1]))
-    Ur, s, Vt = np.linalg.svd(Re)
+    QtMX = sum(Q2[o:o + r.shape[0]].T @ p for (_, r, p), o in zip(local, offsets[:-1])).astype(float)
+    Ur, s, Vt = np.linalg.svd(Re.astype(float))
     keep = s > rank_tol * reference
     Ur, s, Vt = Ur[:, keep], s[keep], Vt[keep]
     to_mass = Vt.T / s  # M U = M X V S^-1
@@ -94,12 +114,12 @@ def m_orthonormalise(
     L = np.linalg.cholesky(0.5 * (G + G.T))
     L_inv_T = sla.solve_triangular(L, np.eye(L.shape[0]), lower=True).T
     to_basis = Ur @ L_inv_T  # Q = Q_e (U_r L^-T)
-    Q = np.empty((n, s.size))
+    Q = np.empty((n, s.size), dtype=dtype)
     for i, ((lo, hi), o) in enumerate(zip(bounds, offsets[:-1])):
         q, r, _ = local[i]
-        Q[lo:hi] = q @ (Q2[o:o + r.shape[0]] @ to_basis)
+        Q[lo:hi] = q @ (Q2[o:o + r.shape[0]] @ to_basis).astype(dtype)
         local[i] = None  # each chunk's factor is freed once used
-    MQ = tall_matmul(MX, to_mass @ L_inv_T)
+    MQ = tall_matmul(MX, (to_mass @ L_inv_T).astype(dtype))
     return Q, MQ, L.T @ (s[:, None] * Vt)
 
 
@@ -115,6 +135,7 @@ def block_lanczos(
     on_block: Callable[[int], None] | None = None,
     deflate: np.ndarray | None = None,
     timings: dict | None = None,
+    dtype: type = np.float64,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Lowest ``n_wanted`` eigenpairs of K x = lambda M x above ``sigma``.
 
@@ -145,33 +166,44 @@ def block_lanczos(
         rounding floor eps * 1/|sigma| on every residual.
     timings : dict, optional
         Filled with seconds spent in 'solves' and in 'orthogonalisation'.
+    dtype
+        float64, or float32 for a search whose results are refined afterwards (the operator of
+        a single-precision factor, :func:`fe.solvers.refinement.rayleigh_ritz_refinement`): the
+        basis, M's product and the solves are then in single precision, half the memory and
+        memory traffic, and ``solve`` is given float32 blocks; the returned vectors are then
+        float32 too. The small block-tridiagonal matrix and its eigenpairs are float64 either
+        way; the residual test is that of the recurrence, which single-precision rounding does
+        not bound from below.
 
     Returns
     -------
     eigenvalues : ndarray (n_wanted,)
         lambda, ascending.
     vectors : ndarray (n, n_wanted)
-        M-orthonormal eigenvectors.
+        M-orthonormal eigenvectors, of ``dtype``.
     n_solves : int
         Right-hand sides solved.
     """
     n = M.shape[0]
-    M = block_product(M)
+    dtype = np.dtype(dtype)
+    if dtype not in (np.float64, np.float32):
+        raise ValueError(f"block Lanczos runs in float64 or float32, not {dtype}")
+    M = block_product(M, dtype)
     max_dim = min(max_dim or max(8 * n_wanted, 200), n)
     b = min(block_size, max(1, n // 4))
     rng = np.random.default_rng(seed)
-    D = np.zeros((n, 0)) if deflate is None else np.asarray(deflate, dtype=float)
+    D = np.zeros((n, 0), dtype=dtype) if deflate is None else np.asarray(deflate, dtype=dtype)
     r = D.shape[1]
     # The basis lives in one Fortran array (column slices contiguous for BLAS, no re-stacking;
     # untouched columns cost no memory). M V is not stored: V^T M W = V^T (M W) since M = M^T,
     # which halves the memory of the largest array here.
-    V = np.empty((n, r + max_dim + b), order="F")
+    V = np.empty((n, r + max_dim + b), order="F", dtype=dtype)
     V[:, :r] = D
-    X = rng.standard_normal((n, b))
+    X = rng.standard_normal((n, b)).astype(dtype)
     for _ in range(2):
         X -= D @ (D.T @ (M @ X))
     Q, MQ, _ = m_orthonormalise(X, M @ X, np.linalg.norm(X))
-    MQ_previous = np.zeros((n, 0))
+    MQ_previous = np.zeros((n, 0), dtype=dtype)
     k = r + Q.shape[1]  # columns of V in use
     V[:, r:k] = Q
     block = slice(0, Q.shape[1])  # the current block, in Lanczos (H) numbering
@@ -181,10 +213,10 @@ def block_lanczos(
     t_solve = t_orth = 0.0
     while True:
         t0 = time.perf_counter()
-        W = solve(MQ)  # S Q_j = (K - sigma M)^-1 M Q_j
+        W = np.asarray(solve(MQ), dtype=dtype)  # S Q_j = (K - sigma M)^-1 M Q_j
         t1 = time.perf_counter()
         t_solve += t1 - t0
-        scale = np.linalg.norm(W)  # Frobenius: a rank reference, no SVD of the tall block
+        scale = float(np.linalg.norm(W))  # Frobenius: a rank reference, no SVD of the tall block
         n_solves += W.shape[1]
         if on_block is not None:
             on_block(W.shape[1])
@@ -243,7 +275,7 @@ def block_lanczos(
             f"dimension {dim} (largest relative residual {np.max(resid / np.abs(theta)):.1e}); "
             "allow a larger subspace or ask for fewer modes"
         )
-    vectors = tall_matmul(V[:, r:k], Y)  # Y's rows follow the Lanczos blocks, not the deflated vectors
+    vectors = tall_matmul(V[:, r:k], Y.astype(dtype))  # Y's rows follow the Lanczos blocks, not the deflated vectors
     eigenvalues = sigma + 1.0 / theta
     idx = np.argsort(eigenvalues)
     return eigenvalues[idx], vectors[:, idx], n_solves

@@ -28,6 +28,7 @@ def tall_subtract(Y: np.ndarray, A: np.ndarray, B: np.ndarray) -> None:
     """Y -= A @ B in place, for A (n, k) tall and B (k, m) small, without an (n, m) temporary."""
     if A.shape[1] == 0:
         return
+    B = B.astype(Y.dtype, copy=False)  # a float32 Y stays a float32 product (the small matrix is cast)
     for s in range(0, Y.shape[0], CHUNK_ROWS):
         Y[s:s + CHUNK_ROWS] -= A[s:s + CHUNK_ROWS] @ B
 

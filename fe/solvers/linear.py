@@ -13,7 +13,8 @@ A PARDISO factor can also be made in single precision (``precision='single'``): 
 took 32 s and 3.5 GB against 53 s and 7.3 GB in double, but its solves are only good to a few
 per cent (relative residual 0.03 for K + (2 pi 20 Hz)^2 M), so it serves as a preconditioner or
 as the operator of a search whose results are then made exact with the true matrices
-(:func:`fe.solvers.refinement.rayleigh_ritz_refinement`), never as a plain solver.
+(:func:`fe.solvers.refinement.rayleigh_ritz_refinement`), never as a plain solver. Given float32
+right-hand sides it answers in float32, so such a search need not hold double blocks.
 Without MKL (not x86_64), scipy's SuperLU with a symmetric ordering is used.
 """
 
@@ -171,13 +172,16 @@ class PardisoFactorization:
     def solve(self, b: np.ndarray) -> np.ndarray:
         if not self._factored:
             raise SolverError("factorisation was freed")
+        # a single-precision factor given float32 right-hand sides answers in float32 (a search
+        # that stores its basis in single precision); anything else in float64
+        out = np.float32 if self.precision == "single" and b.dtype == np.float32 else np.float64
         nrhs = 1 if b.ndim == 1 else b.shape[1]
         if 1 < nrhs < REPRODUCIBLE_MIN_RHS:
             # zero columns are free next to the factor's memory traffic, and make the bits the same
-            padded = np.zeros((self.n, REPRODUCIBLE_MIN_RHS))
+            padded = np.zeros((self.n, REPRODUCIBLE_MIN_RHS), dtype=b.dtype)
             padded[:, :nrhs] = b
-            return np.ascontiguousarray(self._call(33, padded)[:, :nrhs], dtype=np.float64)
-        return np.ascontiguousarray(self._call(33, b), dtype=np.float64)
+            return np.ascontiguousarray(self._call(33, padded)[:, :nrhs], dtype=out)
+        return np.ascontiguousarray(self._call(33, b), dtype=out)
 
     def free(self) -> None:
         """Release MKL's memory for this factor."""

@@ -31,53 +31,69 @@ def _mkl_sparse():
         from pypardiso.pardiso_wrapper import PyPardisoSolver
 
         lib = ctypes.CDLL(PyPardisoSolver().libmkl._name)
-        create, mm, destroy = lib.mkl_sparse_d_create_csr, lib.mkl_sparse_d_mm, lib.mkl_sparse_destroy
+        calls = [(lib.mkl_sparse_d_create_csr, lib.mkl_sparse_d_mm, ctypes.c_double),
+                 (lib.mkl_sparse_s_create_csr, lib.mkl_sparse_s_mm, ctypes.c_float)]
+        destroy = lib.mkl_sparse_destroy
     except (ImportError, OSError, AttributeError):
         return None
     vp, i32 = ctypes.c_void_p, ctypes.c_int
-    create.argtypes = [ctypes.POINTER(vp), i32, i32, i32, vp, vp, vp, vp]
-    mm.argtypes = [i32, ctypes.c_double, vp, _MatrixDescr, i32, vp, i32, i32, ctypes.c_double, vp, i32]
+    for create, mm, real in calls:
+        create.argtypes = [ctypes.POINTER(vp), i32, i32, i32, vp, vp, vp, vp]
+        mm.argtypes = [i32, real, vp, _MatrixDescr, i32, vp, i32, i32, real, vp, i32]
     destroy.argtypes = [vp]
     return lib
 
 
 class MklProduct:
-    """A CSR matrix held by MKL; ``A @ X`` for X of shape (n,) or (n, b), float64."""
+    """A CSR matrix held by MKL; ``A @ X`` for X of shape (n,) or (n, b).
 
-    def __init__(self, A: sp.spmatrix) -> None:
+    ``dtype`` float64 (the default) or float32: the precision of the stored values, of the
+    product and of its result (a float32 copy of a float64 matrix's values is made; single
+    precision serves searches that are refined afterwards, at half the memory traffic).
+    """
+
+    def __init__(self, A: sp.spmatrix, dtype: type = np.float64) -> None:
         self._lib = _mkl_sparse()
         if self._lib is None:
             raise RuntimeError("MKL sparse BLAS is not available")
-        A = sp.csr_matrix(A, dtype=np.float64)
+        self.dtype = np.dtype(dtype)
+        if self.dtype not in (np.float64, np.float32):
+            raise ValueError(f"MklProduct is float64 or float32, not {self.dtype}")
+        single = self.dtype == np.float32
+        self._create = self._lib.mkl_sparse_s_create_csr if single else self._lib.mkl_sparse_d_create_csr
+        self._mm = self._lib.mkl_sparse_s_mm if single else self._lib.mkl_sparse_d_mm
+        A = sp.csr_matrix(A)
+        if A.dtype != np.float64:
+            A = A.astype(np.float64)
         A.sort_indices()
         self.shape = A.shape
         # scipy's own arrays where they already are int32 and float64 (no second copy of a large
         # matrix), so A must not be changed in place while this object lives
         self._indptr = A.indptr.astype(np.int32, copy=False)
         self._indices = A.indices.astype(np.int32, copy=False)
-        self._data = np.ascontiguousarray(A.data)
+        self._data = np.ascontiguousarray(A.data, dtype=self.dtype)
         self._matrix = A  # keeps the arrays MKL points to alive
         self._handle = ctypes.c_void_p()
-        status = self._lib.mkl_sparse_d_create_csr(
+        status = self._create(
             ctypes.byref(self._handle), 0, A.shape[0], A.shape[1], self._indptr.ctypes.data,
             self._indptr.ctypes.data + self._indptr.itemsize, self._indices.ctypes.data, self._data.ctypes.data,
         )
         if status != 0:
-            raise RuntimeError(f"mkl_sparse_d_create_csr failed with status {status}")
+            raise RuntimeError(f"mkl_sparse_?_create_csr failed with status {status}")
         self._descr = _MatrixDescr(_SPARSE_MATRIX_TYPE_GENERAL, 0, 0)
 
     def __matmul__(self, X: np.ndarray) -> np.ndarray:
-        X = np.asarray(X, dtype=np.float64)
+        X = np.asarray(X, dtype=self.dtype)
         vector = X.ndim == 1
         X = np.ascontiguousarray(X.reshape(X.shape[0], -1))
         b = X.shape[1]
-        Y = np.empty((self.shape[0], b))
-        status = self._lib.mkl_sparse_d_mm(
+        Y = np.empty((self.shape[0], b), dtype=self.dtype)
+        status = self._mm(
             _SPARSE_OPERATION_NON_TRANSPOSE, 1.0, self._handle, self._descr, _SPARSE_LAYOUT_ROW_MAJOR,
             X.ctypes.data, b, b, 0.0, Y.ctypes.data, b,
         )
         if status != 0:
-            raise RuntimeError(f"mkl_sparse_d_mm failed with status {status}")
+            raise RuntimeError(f"mkl_sparse_?_mm failed with status {status}")
         return Y[:, 0] if vector else Y
 
     def __del__(self) -> None:
@@ -87,12 +103,18 @@ class MklProduct:
             self._handle = None
 
 
-def block_product(A):
+def block_product(A, dtype: type = np.float64):
     """A sparse ``A`` wrapped for fast ``A @ X``: MKL when it loads, else the scipy CSR matrix
-    itself; anything else (an :class:`MklProduct`, an operator with ``@``) as it is."""
-    if not sp.issparse(A) or _mkl_sparse() is None:
-        return A  # already wrapped, an operator of its own, or no MKL
-    try:
-        return MklProduct(A)
-    except RuntimeError:
-        return sp.csr_matrix(A)
+    itself; anything else (an :class:`MklProduct`, an operator with ``@``) as it is.
+
+    ``dtype`` float32 gives a single-precision product (values, product and result), float32 X
+    assumed; without MKL a float32 CSR copy does the same."""
+    if not sp.issparse(A):
+        return A  # already wrapped, or an operator of its own
+    if _mkl_sparse() is not None:
+        try:
+            return MklProduct(A, dtype)
+        except RuntimeError:
+            pass
+    A = sp.csr_matrix(A)
+    return A if A.dtype == np.dtype(dtype) else A.astype(dtype)

@@ -36,6 +36,14 @@ def _project_out(T: np.ndarray, bases: list[tuple[np.ndarray, np.ndarray]]) -> N
                 tall_subtract(T, B, MB.T @ T)
 
 
+def _energy_gram(K, T: np.ndarray, columns: int = 24) -> np.ndarray:
+    """T^T K T, with K T formed by column chunks: the whole (n, m) K T is never held."""
+    out = np.empty((T.shape[1], T.shape[1]))
+    for s in range(0, T.shape[1], columns):
+        out[:, s:s + columns] = T.T @ (K @ np.ascontiguousarray(T[:, s:s + columns]))
+    return 0.5 * (out + out.T)
+
+
 def _combine(A: np.ndarray, B: np.ndarray, YA: np.ndarray, YB: np.ndarray) -> np.ndarray:
     """A YA + B YB for tall A, B."""
     out = tall_matmul(A, YA)
@@ -105,10 +113,11 @@ def rayleigh_ritz_refinement(
     # needs a new basis): rotating three tall blocks after every projection cost as much as
     # the products themselves and held three more blocks in memory.
     MB = M @ B
-    if np.abs(B.T @ MB - np.eye(m)).max() > 1e-10:  # Lanczos Ritz vectors already are, to rounding
-        B, MB = m_orthonormalise_gram(B, MB)
+    if np.abs(B.T @ MB - np.eye(m)).max() > 1e-10:  # double-precision Lanczos Ritz vectors already are
+        B, MB = m_orthonormalise_gram(B, MB, overwrite=True)
     KB = K @ B
-    theta, Y = np.linalg.eigh(0.5 * (B.T @ KB + KB.T @ B))
+    BKB = B.T @ KB
+    theta, Y = np.linalg.eigh(0.5 * (BKB + BKB.T))
     n_solves = 0
     change = np.inf
     for step in range(1, max_steps + 1):
@@ -120,11 +129,12 @@ def rayleigh_ritz_refinement(
         if on_block is not None:
             on_block(T.shape[1])
         _project_out(T, [(D, MD), (B, MB)])  # span B = span X
-        T, MT = m_orthonormalise_gram(T, M @ T)
-        KT = K @ T
-        # the pencil on the M-orthonormal basis [X, T]: X^T K X = diag(theta), X^T K T = Y^T (K B)^T T
+        T, _ = m_orthonormalise_gram(T, M @ T, overwrite=True)
+        # the pencil on the M-orthonormal basis [X, T]: X^T K X = diag(theta), X^T K T = Y^T (K B)^T T.
+        # Neither M T nor K T is kept: only a further step (rare) needs them, and it forms K and M
+        # times its new basis instead; at the peak this holds B, K B, M B and T (four tall blocks).
         XKT = Y.T @ (KB.T @ T)
-        H = np.block([[np.diag(theta), XKT], [XKT.T, 0.5 * (T.T @ KT + KT.T @ T)]])
+        H = np.block([[np.diag(theta), XKT], [XKT.T, _energy_gram(K, T)]])
         new_theta, Z = np.linalg.eigh(H)
         new_theta, Z = new_theta[:m], Z[:, :m]
         m_old = B.shape[1]
@@ -139,10 +149,11 @@ def rayleigh_ritz_refinement(
             X = _combine(B, T, Y @ wanted[:m_old], wanted[m_old:])
             break
         # a further step works in the basis of the new Ritz vectors
-        YZ = Y @ Z[:m_old]
-        B, KB, MB = (_combine(A, C, YZ, Z[m_old:]) for A, C in ((B, T), (KB, KT), (MB, MT)))
+        del KB, MB
+        B = _combine(B, T, Y @ Z[:m_old], Z[m_old:])
+        del T
+        KB, MB = K @ B, M @ B
         Y = np.eye(B.shape[1])
-        del T, KT, MT
     else:
         raise SolverError(
             f"eigen refinement did not converge in {max_steps} steps: largest relative eigenvalue change "

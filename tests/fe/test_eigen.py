@@ -27,6 +27,33 @@ def test_block_lanczos_matches_dense_lapack():
     assert np.abs(residual).max() < 1e-8 * np.abs(K @ vecs).max()
 
 
+def test_single_precision_search_finds_the_pairs_to_single_precision():
+    """dtype float32: the basis, M's product and the solves are single precision (the solve is
+    given float32 blocks), the pairs come out float64 and as good as single rounding allows."""
+    rng = np.random.default_rng(3)
+    n = 300
+    A = rng.standard_normal((n, n))
+    K = sp.csr_matrix(A @ A.T + n * np.eye(n))
+    M = sp.diags(rng.uniform(1.0, 2.0, n)).tocsr()
+    sigma = -1.0
+    factor = sla.cho_factor((K - sigma * M).toarray())
+    given = set()
+
+    def solve(B):
+        given.add(B.dtype)
+        return sla.cho_solve(factor, B.astype(float)).astype(np.float32)
+
+    vals, vecs, _ = block_lanczos(solve, M, 8, sigma, block_size=4, max_dim=300, tol=1e-4, dtype=np.float32)
+    assert given == {np.dtype(np.float32)} and vecs.dtype == np.float32
+    vecs = vecs.astype(float)
+    exact = sla.eigh(K.toarray(), M.toarray(), eigvals_only=True)[:8]
+    assert np.allclose(vals, exact, rtol=2e-6)
+    assert not np.allclose(vals, exact, rtol=1e-12)  # single precision, really
+    assert np.abs(vecs.T @ (M @ vecs) - np.eye(8)).max() < 1e-5
+    residual = K @ vecs - (M @ vecs) * vals
+    assert np.abs(residual).max() < 1e-4 * np.abs(K @ vecs).max()
+
+
 @pytest.mark.parametrize("deflate", [False, True])
 def test_block_lanczos_agrees_with_arpack(cylinder_model, deflate):
     rigid = rigid_body_modes(cylinder_model.mesh.nodes) if deflate else None

@@ -1,0 +1,44 @@
+"""Sparse times block products (MKL where it loads) against scipy's own, in double and single."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from fe.solvers.products import MklProduct, _mkl_sparse, block_product
+
+needs_mkl = pytest.mark.skipif(_mkl_sparse() is None, reason="MKL sparse BLAS not available")
+
+
+def _matrix(n: int = 2000, seed: int = 5) -> sp.csr_matrix:
+    rng = np.random.default_rng(seed)
+    A = sp.random(n, n, density=0.004, random_state=rng, format="csr")
+    return (A + A.T + sp.identity(n)).tocsr()
+
+
+@needs_mkl
+@pytest.mark.parametrize("columns", [None, 1, 7, 40])
+def test_double_product_is_scipys_to_rounding(columns):
+    A = _matrix()
+    rng = np.random.default_rng(1)
+    X = rng.standard_normal(A.shape[0] if columns is None else (A.shape[0], columns))
+    Y = MklProduct(A) @ X
+    assert Y.dtype == np.float64 and Y.shape == X.shape
+    assert np.abs(Y - A @ X).max() < 1e-13 * np.abs(A @ X).max()
+
+
+@pytest.mark.parametrize("use_mkl", [True, False])
+def test_single_precision_product_is_float32_and_close(use_mkl, monkeypatch):
+    if use_mkl and _mkl_sparse() is None:
+        pytest.skip("MKL sparse BLAS not available")
+    if not use_mkl:  # the fallback without MKL: a float32 CSR copy
+        monkeypatch.setattr("fe.solvers.products._mkl_sparse", lambda: None)
+    A = _matrix()
+    X = np.random.default_rng(2).standard_normal((A.shape[0], 12)).astype(np.float32)
+    product = block_product(A, np.float32)
+    Y = product @ X
+    assert Y.dtype == np.float32
+    exact = A @ X.astype(np.float64)
+    # single-precision rounding of ~10 terms per row, not more
+    assert np.abs(Y - exact).max() < 1e-5 * np.abs(exact).max()
+    assert np.abs(Y - exact).max() > 0  # it really is a single-precision product
+    assert A.dtype == np.float64  # the caller's matrix is left as it was
