@@ -39,16 +39,32 @@ fem = assemble(mesh, materials)
 t_assemble = time.perf_counter() - t0 - t_read
 options = ReductionOptions(method="irm", n_modes=60, tread_harmonics=4, eigen_method={eigen!r},
                            rhs_block={block}, check_modes=None)
-import io, re, sys
-_log, _stderr = io.StringIO(), sys.stderr
+import io, re, sys, threading
+rss = []  # (time, resident GiB) every 0.1 s: which step holds the peak
+def _sample():
+    while True:
+        with open("/proc/self/statm") as f:
+            rss.append((time.perf_counter(), int(f.read().split()[1]) * 4096 / 2**30))
+        time.sleep(0.1)
+threading.Thread(target=_sample, daemon=True).start()
+class _Log(io.StringIO):
+    marks = []  # (time, text) of each write: the steps' start and end lines
+    def write(self, text):
+        self.marks.append((time.perf_counter(), text))
+        return super().write(text)
+_log, _stderr = _Log(), sys.stderr
 sys.stderr = _log  # the steps' "done in" lines (and the progress bars) go here, not to the terminal
 body = reduce_model(fem, materials, options, progress=True)
 sys.stderr = _stderr
 t = time.perf_counter() - t0
 steps = {{m.group(1): float(m.group(2)) for m in (re.fullmatch(r"(.+): done in ([0-9.]+) s", line.strip())
                                                  for line in re.split(r"[\\r\\n]", _log.getvalue())) if m}}
+started = {{text.strip()[:-4]: when for when, text in _log.marks if text.strip().endswith(" ...")}}
+ended = {{m.group(1): when for when, m in ((w, re.fullmatch(r"(.+): done in [0-9.]+ s", x.strip())) for w, x in _log.marks) if m}}
+steps_peak = {{name: max([g for w, g in rss if started[name] <= w <= ended[name]], default=None)
+              for name in ended if name in started}}
 print(json.dumps({{"seconds": t, "read_s": t_read, "assemble_s": t_assemble, "peak_gib": peak_gib(),
-                  "steps_s": steps, "n_dofs": mesh.n_dofs, "vectors": int(body.eigenvalues.size), "dropped": body.dropped,
+                  "steps_s": steps, "steps_peak_gib": steps_peak, "n_dofs": mesh.n_dofs, "vectors": int(body.eigenvalues.size), "dropped": body.dropped,
                   "frequencies_hz": [float(f) for f in body.frequencies_hz[:12]],
                   "torsion_stiffness": body.flexibility.torsion_stiffness,
                   "stress_nodes": int(body.stress_nodes.size),
