@@ -9,6 +9,7 @@ isotropic, M = M_s (x) I3, so only the scalar node-pair mass M_s is integrated.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -197,15 +198,26 @@ class FEModel:
     K : csr_matrix, shape (3N, 3N)
         Stiffness, N/m.
     M : csr_matrix, shape (3N, 3N)
-        Consistent mass, kg (M = scalar_mass (x) I3).
+        Consistent mass, kg (M = scalar_mass (x) I3), expanded from ``scalar_mass`` at first use
+        and kept from then on. A step that needs it only once (the reduction's coupling) takes
+        :meth:`expanded_mass` instead, so that it is not held for the rest of a run (0.9 GB at
+        1 M DOF).
     scalar_mass : csr_matrix, shape (N, N)
         M_s, kg; the rotating-body operators are built from it.
     """
 
     mesh: Mesh
     K: sp.csr_matrix
-    M: sp.csr_matrix
     scalar_mass: sp.csr_matrix
+
+    @functools.cached_property
+    def M(self) -> sp.csr_matrix:
+        return expand_to_dofs(self.scalar_mass)
+
+    def expanded_mass(self) -> sp.csr_matrix:
+        """M: the kept one if it has been made, else a new one that this object does not keep."""
+        kept = self.__dict__.get("M")
+        return kept if kept is not None else expand_to_dofs(self.scalar_mass)
 
 
 def assemble(mesh: Mesh, materials: Materials, progress: bool = False) -> FEModel:
@@ -213,4 +225,4 @@ def assemble(mesh: Mesh, materials: Materials, progress: bool = False) -> FEMode
     pattern = node_pattern(mesh)
     K = assemble_stiffness(mesh, materials, pattern, progress)
     Ms = assemble_scalar_mass(mesh, materials, pattern, progress)
-    return FEModel(mesh, K, expand_to_dofs(Ms), Ms)
+    return FEModel(mesh, K, Ms)

@@ -37,10 +37,13 @@ def statically_determinate_support(coordinates: np.ndarray) -> np.ndarray:
 
 def unit_loads(n: int, dofs: np.ndarray) -> np.ndarray:
     """Unit loads, shape (n, len(dofs)): column k is a unit force on DOF dofs[k]."""
+    return unit_loads_sparse(n, dofs).toarray()
+
+
+def unit_loads_sparse(n: int, dofs: np.ndarray) -> sp.csc_matrix:
+    """:func:`unit_loads` as a sparse (n, len(dofs)) matrix."""
     dofs = np.asarray(dofs, dtype=np.int64)
-    F = np.zeros((n, dofs.size))
-    F[dofs, np.arange(dofs.size)] = 1.0
-    return F
+    return sp.csc_matrix((np.ones(dofs.size), (dofs, np.arange(dofs.size))), shape=(n, dofs.size))
 
 
 class InertiaRelief:

@@ -25,7 +25,7 @@ from wheelflex.threads import reproducible_dense_algebra
 from .basis import orthogonalise, projected
 from .check import DEFAULT_THRESHOLD_PCT, FrequencyCheck, frequency_check
 from .craig_bampton import craig_bampton
-from .inertia_relief import InertiaRelief, frequency_response_modes, unit_loads
+from .inertia_relief import InertiaRelief, frequency_response_modes, unit_loads, unit_loads_sparse
 from .interfaces import CoupledModel, Interface, couple, distributing_interface, mesh_interface, parse_interface
 from .invariants import MassInvariants, mass_invariants
 from .labels import mode_labels, node_blocks
@@ -252,7 +252,7 @@ def reduce_model(
     solver = options.solver
 
     with step(f"coupling {len(interfaces)} interfaces", progress):
-        model = couple(fem.K, fem.M, mesh.nodes, interfaces)
+        model = couple(fem.K, fem.expanded_mass(), mesh.nodes, interfaces)
         R = model.rigid_modes(mesh.nodes, props.centre_of_mass)
         R = R @ np.linalg.inv(np.linalg.cholesky(R.T @ (model.M @ R)).T)  # M-orthonormal
         n_interface = model.all_interface_dofs.size
@@ -276,9 +276,11 @@ def reduce_model(
             relief.use_modes(fe_modes.shapes, (2 * np.pi * fe_modes.frequencies_hz) ** 2)
             n_loads = n_interface + (0 if harmonic is None else harmonic.shape[1])
             with step(f"inertia-relief attachment modes ({n_loads} loads)", progress):
-                F = unit_loads(model.K.shape[0], model.all_interface_dofs)
+                # sparse: the relief densifies one block of columns at a time (a dense (n, 66) F
+                # was half a gigabyte at the peak of a 958 k-DOF reduction)
+                F = sp.csc_matrix(unit_loads_sparse(model.K.shape[0], model.all_interface_dofs))
                 if extra_loads is not None:
-                    F = np.hstack([F, extra_loads.toarray()])
+                    F = sp.hstack([F, extra_loads], format="csc")
                 shapes = fe_modes.shapes[:, keep]
                 # one (nq, m) array for the whole basis: filled here, orthogonalised in place
                 Phi = np.empty((model.K.shape[0], 6 + shapes.shape[1] + F.shape[1]))

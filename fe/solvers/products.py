@@ -88,6 +88,8 @@ class MklProduct:
         X = np.ascontiguousarray(X.reshape(X.shape[0], -1))
         b = X.shape[1]
         Y = np.empty((self.shape[0], b), dtype=self.dtype)
+        if b == 0:  # (MKL refuses an empty block)
+            return Y
         status = self._mm(
             _SPARSE_OPERATION_NON_TRANSPOSE, 1.0, self._handle, self._descr, _SPARSE_LAYOUT_ROW_MAJOR,
             X.ctypes.data, b, b, 0.0, Y.ctypes.data, b,

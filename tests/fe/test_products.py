@@ -16,14 +16,14 @@ def _matrix(n: int = 2000, seed: int = 5) -> sp.csr_matrix:
 
 
 @needs_mkl
-@pytest.mark.parametrize("columns", [None, 1, 7, 40])
+@pytest.mark.parametrize("columns", [None, 0, 1, 7, 40])
 def test_double_product_is_scipys_to_rounding(columns):
     A = _matrix()
     rng = np.random.default_rng(1)
     X = rng.standard_normal(A.shape[0] if columns is None else (A.shape[0], columns))
     Y = MklProduct(A) @ X
     assert Y.dtype == np.float64 and Y.shape == X.shape
-    assert np.abs(Y - A @ X).max() < 1e-13 * np.abs(A @ X).max()
+    assert np.abs(Y - A @ X).max(initial=0.0) <= 1e-13 * np.abs(A @ X).max(initial=0.0)
 
 
 @pytest.mark.parametrize("use_mkl", [True, False])
