@@ -11,7 +11,8 @@ from fe.solvers.block_lanczos import block_lanczos
 from wheelflex.errors import SolverError
 
 
-def test_block_lanczos_matches_dense_lapack():
+def _dense_pencil():
+    """A 300-DOF pencil (K SPD, M diagonal), a shift below it and a dense factor of K - sigma M."""
     rng = np.random.default_rng(3)
     n = 300
     A = rng.standard_normal((n, n))
@@ -19,6 +20,11 @@ def test_block_lanczos_matches_dense_lapack():
     M = sp.diags(rng.uniform(1.0, 2.0, n)).tocsr()
     sigma = -1.0
     factor = sla.cho_factor((K - sigma * M).toarray())
+    return K, M, sigma, factor
+
+
+def test_block_lanczos_matches_dense_lapack():
+    K, M, sigma, factor = _dense_pencil()
     vals, vecs, n_solves = block_lanczos(lambda B: sla.cho_solve(factor, B), M, 8, sigma, block_size=4, max_dim=300)
     exact = sla.eigh(K.toarray(), M.toarray(), eigvals_only=True)[:8]
     assert np.allclose(vals, exact, rtol=1e-12)
@@ -29,14 +35,9 @@ def test_block_lanczos_matches_dense_lapack():
 
 def test_single_precision_search_finds_the_pairs_to_single_precision():
     """dtype float32: the basis, M's product and the solves are single precision (the solve is
-    given float32 blocks), the pairs come out float64 and as good as single rounding allows."""
-    rng = np.random.default_rng(3)
-    n = 300
-    A = rng.standard_normal((n, n))
-    K = sp.csr_matrix(A @ A.T + n * np.eye(n))
-    M = sp.diags(rng.uniform(1.0, 2.0, n)).tocsr()
-    sigma = -1.0
-    factor = sla.cho_factor((K - sigma * M).toarray())
+    given float32 blocks), the vectors come back float32, and the pairs are as good as single
+    rounding allows."""
+    K, M, sigma, factor = _dense_pencil()
     given = set()
 
     def solve(B):
