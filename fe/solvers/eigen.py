@@ -12,9 +12,9 @@ Precision: a free body whose rigid modes are given is solved in mixed precision 
 (PARDISO): the Lanczos search runs on a single-precision factor, about half the time and memory
 of a double one, with its basis, M's product and the solves in single precision too (the
 operator's own error, a few per cent, is far above single rounding; at 1.1 M DOF this took the
-search's orthogonalisation from 65 to 37 s and its peak from 10.8 to 9.1 GiB), and :func:`fe.solvers.refinement.rayleigh_ritz_refinement` then makes the pairs
-exact with the true K and M (Davidson steps until no eigenvalue moves by more than 1e-5; the
-frequencies then agree with a double-precision solve to about 1e-9, while the vectors keep a
+search's orthogonalisation from 65 to 35 s and its peak from 10.8 to 9.1 GiB), and
+:func:`fe.solvers.refinement.rayleigh_ritz_refinement` then makes the pairs exact with the true
+K and M (Davidson steps until no eigenvalue moves by more than 1e-5; the frequencies then agree with a double-precision solve to about 1e-9, while the vectors keep a
 relative residual ||K phi - omega^2 M phi|| / ||K phi|| of about 5e-6 against 1.6e-8 for the double
 solve, measured on the test cylinder: enough for a reduction basis, which is orthogonalised again,
 not for residual-sensitive uses, which should ask for 'double'). The single factor needs a
