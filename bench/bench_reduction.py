@@ -48,19 +48,23 @@ def _sample():
         time.sleep(0.1)
 threading.Thread(target=_sample, daemon=True).start()
 class _Log(io.StringIO):
-    marks = []  # (time, text) of each write: the steps' start and end lines
+    # stderr stand-in that keeps each write with its time (a step's start and end lines are one
+    # write each: print writes its text, then the newline)
+    def __init__(self):
+        super().__init__()
+        self.marks = []
     def write(self, text):
-        self.marks.append((time.perf_counter(), text))
+        self.marks.append((time.perf_counter(), text.strip()))
         return super().write(text)
 _log, _stderr = _Log(), sys.stderr
 sys.stderr = _log  # the steps' "done in" lines (and the progress bars) go here, not to the terminal
 body = reduce_model(fem, materials, options, progress=True)
 sys.stderr = _stderr
 t = time.perf_counter() - t0
-steps = {{m.group(1): float(m.group(2)) for m in (re.fullmatch(r"(.+): done in ([0-9.]+) s", line.strip())
-                                                 for line in re.split(r"[\\r\\n]", _log.getvalue())) if m}}
-started = {{text.strip()[:-4]: when for when, text in _log.marks if text.strip().endswith(" ...")}}
-ended = {{m.group(1): when for when, m in ((w, re.fullmatch(r"(.+): done in [0-9.]+ s", x.strip())) for w, x in _log.marks) if m}}
+done = [(when, m) for when, text in _log.marks if (m := re.fullmatch(r"(.+): done in ([0-9.]+) s", text))]
+steps = {{m.group(1): float(m.group(2)) for _, m in done}}
+ended = {{m.group(1): when for when, m in done}}
+started = {{text[:-4]: when for when, text in _log.marks if text.endswith(" ...")}}
 steps_peak = {{name: max([g for w, g in rss if started[name] <= w <= ended[name]], default=None)
               for name in ended if name in started}}
 print(json.dumps({{"seconds": t, "read_s": t_read, "assemble_s": t_assemble, "peak_gib": peak_gib(),

@@ -16,7 +16,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from fe.solvers.eigen import RIGID_TOLERANCE, rigid_threshold
-from fe.solvers.products import block_product
+from fe.solvers.products import projected
 from wheelflex.errors import SolverError
 
 #: eigenvalues of the normalised M-Gram matrix below this are linearly dependent directions
@@ -62,22 +62,6 @@ class ReducedBasis:
     @property
     def n_vectors(self) -> int:
         return int(self.vectors.shape[1])
-
-
-def projected(A, Q: np.ndarray, chunk: int = 128, skew: bool = False) -> np.ndarray:
-    """Q^T A Q for a symmetric (or, with ``skew``, skew-symmetric) A: a sparse matrix or anything
-    with ``A @ X``. Column block by column block, so only (n, chunk) temporaries are made; each block
-    is multiplied by the columns up to its own only, the other half following by symmetry."""
-    A = block_product(A)
-    sign = -1.0 if skew else 1.0
-    m = Q.shape[1]
-    out = np.empty((m, m))
-    for start in range(0, m, chunk):
-        stop = min(start + chunk, m)
-        AQ = A @ Q[:, start:stop]
-        out[:stop, start:stop] = Q[:, :stop].T @ AQ
-        out[start:stop, :start] = sign * out[:start, start:stop].T
-    return 0.5 * (out + sign * out.T)
 
 
 def _right_multiply_in_place(X: np.ndarray, G: np.ndarray, rows: int = 65536) -> np.ndarray:

@@ -278,7 +278,7 @@ def reduce_model(
             with step(f"inertia-relief attachment modes ({n_loads} loads)", progress):
                 # sparse: the relief densifies one block of columns at a time (a dense (n, 66) F
                 # was half a gigabyte at the peak of a 958 k-DOF reduction)
-                F = sp.csc_matrix(unit_loads_sparse(model.K.shape[0], model.all_interface_dofs))
+                F = unit_loads_sparse(model.K.shape[0], model.all_interface_dofs)
                 if extra_loads is not None:
                     F = sp.hstack([F, extra_loads], format="csc")
                 shapes = fe_modes.shapes[:, keep]

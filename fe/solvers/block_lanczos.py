@@ -33,8 +33,9 @@ def m_orthonormalise_gram(X: np.ndarray, MX: np.ndarray, overwrite: bool = False
     For blocks whose columns are far from dependent (corrections already orthogonalised against
     the basis): the columns are scaled to unit M-norm, directions of the scaled Gram matrix below
     1e-13 of its largest eigenvalue are dropped, and a second pass restores orthogonality to
-    rounding unless the first Gram matrix's eigenvalues lie within a factor 100. A 1.1 M x 70 block takes well under a second this way against 4 s for a
-    Householder QR, and no temporary larger than Q.
+    rounding unless the first Gram matrix's eigenvalues lie within a factor 100. A 1.1 M x 70
+    block takes well under a second this way against 4 s for a Householder QR, and no temporary
+    larger than Q.
 
     ``overwrite``: X and M X may be overwritten; where no direction is dropped Q and M Q are then
     made in their memory (two fewer tall blocks at the peak of an eigen refinement: 1.2 GB at

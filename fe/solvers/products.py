@@ -5,6 +5,7 @@ X (n, b). scipy's CSR product is single-threaded; MKL's inspector-executor ``mkl
 (MKL comes with the ``pypardiso`` wheel) was measured here at 1.1 M DOF, 60 vectors: K X 1.6 s
 against 2.9 s, M X 0.8 s against 2.5 s. :func:`block_product` gives an object with ``@`` that
 uses MKL when it loads and scipy otherwise; the results are the same to rounding.
+:func:`projected` forms Q^T A Q on it by column blocks (reduced bases, eigen refinement).
 """
 
 from __future__ import annotations
@@ -120,3 +121,19 @@ def block_product(A, dtype: type = np.float64):
             pass
     A = sp.csr_matrix(A)
     return A if A.dtype == np.dtype(dtype) else A.astype(dtype)
+
+
+def projected(A, Q: np.ndarray, chunk: int = 128, skew: bool = False) -> np.ndarray:
+    """Q^T A Q for a symmetric (or, with ``skew``, skew-symmetric) A: a sparse matrix or anything
+    with ``A @ X``. Column block by column block, so only (n, chunk) temporaries are made; each block
+    is multiplied by the columns up to its own only, the other half following by symmetry."""
+    A = block_product(A)
+    sign = -1.0 if skew else 1.0
+    m = Q.shape[1]
+    out = np.empty((m, m))
+    for start in range(0, m, chunk):
+        stop = min(start + chunk, m)
+        AQ = A @ Q[:, start:stop]
+        out[:stop, start:stop] = Q[:, :stop].T @ AQ
+        out[start:stop, :start] = sign * out[:start, start:stop].T
+    return 0.5 * (out + sign * out.T)

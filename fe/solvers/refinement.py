@@ -25,7 +25,7 @@ from wheelflex.errors import SolverError
 
 from .block_lanczos import m_orthonormalise_gram
 from .dense import tall_matmul, tall_subtract
-from .products import block_product
+from .products import block_product, projected
 
 
 def _project_out(T: np.ndarray, bases: list[tuple[np.ndarray, np.ndarray]]) -> None:
@@ -34,14 +34,6 @@ def _project_out(T: np.ndarray, bases: list[tuple[np.ndarray, np.ndarray]]) -> N
         for B, MB in bases:
             if B.shape[1]:
                 tall_subtract(T, B, MB.T @ T)
-
-
-def _energy_gram(K, T: np.ndarray, columns: int = 24) -> np.ndarray:
-    """T^T K T, with K T formed by column chunks: the whole (n, m) K T is never held."""
-    out = np.empty((T.shape[1], T.shape[1]))
-    for s in range(0, T.shape[1], columns):
-        out[:, s:s + columns] = T.T @ (K @ np.ascontiguousarray(T[:, s:s + columns]))
-    return 0.5 * (out + out.T)
 
 
 def _combine(A: np.ndarray, B: np.ndarray, YA: np.ndarray, YB: np.ndarray) -> np.ndarray:
@@ -134,7 +126,7 @@ def rayleigh_ritz_refinement(
         # Neither M T nor K T is kept: only a further step (rare) needs them, and it forms K and M
         # times its new basis instead; at the peak this holds B, K B, M B and T (four tall blocks).
         XKT = Y.T @ (KB.T @ T)
-        H = np.block([[np.diag(theta), XKT], [XKT.T, _energy_gram(K, T)]])
+        H = np.block([[np.diag(theta), XKT], [XKT.T, projected(K, T, chunk=24)]])  # K T by 24 columns
         new_theta, Z = np.linalg.eigh(H)
         new_theta, Z = new_theta[:m], Z[:, :m]
         m_old = B.shape[1]
