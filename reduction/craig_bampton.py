@@ -18,11 +18,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from fe.solvers import Constraints, constrained_modes, factorize
+from fe.solvers.eigen import STURM_GUARD, eigenvalues_below
 from wheelflex.errors import InputError, SolverError
 from wheelflex.threads import reproducible_dense_algebra
 
 from .basis import ReducedBasis, orthogonalise
-
 
 def constraint_modes(K: sp.spmatrix, boundary: np.ndarray, solver: str | None = None,
                      interior_factor=None) -> np.ndarray:
@@ -69,8 +69,9 @@ def craig_bampton(
     n_modes
         Fixed-interface normal modes to include (at least this many when ``fmax_hz`` is given).
     fmax_hz
-        If given, every fixed-interface mode up to this frequency is included (more are asked
-        for, doubling, until the highest one computed lies above it).
+        If given, every fixed-interface mode up to this frequency is included: the Sturm count
+        of K_ii - (2 pi fmax)^2 M_ii says how many there are (and checks the solve afterwards);
+        without PARDISO more are asked for, doubling, until the highest one lies above it.
     expected_rigid
         Rigid-body modes the basis must show (6 for a free body; None: no check).
     extra_vectors : ndarray (n, k), optional
@@ -87,6 +88,13 @@ def craig_bampton(
                          "craig_bampton", "interface_dofs")
     held = Constraints(n).fix(boundary)
     interior = held.independent()
+    below = None
+    if fmax_hz is not None:
+        # made and freed before K_ii's own factor, so that the two are never held at once
+        below = eigenvalues_below(sp.csr_matrix(K)[interior][:, interior], sp.csr_matrix(M)[interior][:, interior],
+                                  (2 * np.pi * fmax_hz) ** 2, solver)
+        if below is not None:
+            n_modes = min(max(n_modes, below + STURM_GUARD), n - boundary.size - 1)
     # the interface holds the body, so K_ii is positive definite: one factorisation of it gives
     # the constraint modes and serves every fixed-interface eigen solve (shift-invert at 0)
     factor = None
@@ -108,6 +116,9 @@ def craig_bampton(
                                       factor=factor)
     finally:
         factor.free()
+    if below is not None and int(np.sum(fixed.frequencies_hz <= fmax_hz)) != below:
+        raise SolverError(f"the fixed-interface solve found {int(np.sum(fixed.frequencies_hz <= fmax_hz))} modes "
+                          f"below {fmax_hz:g} Hz where the Sturm count has {below}: a mode was missed")
     keep = slice(None) if fmax_hz is None else fixed.frequencies_hz <= fmax_hz
     parts = [Psi, fixed.shapes[:, keep]] + ([] if extra_vectors is None else [np.asarray(extra_vectors)])
     retained = fixed.frequencies_hz[keep]

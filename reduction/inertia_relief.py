@@ -66,7 +66,7 @@ class InertiaRelief:
         n = K.shape[0]
         self.block = block
         self.M = M
-        self._M_copy = None
+        self._M_mkl = None
         self.R = np.asarray(rigid_modes)
         self._MR = np.asarray(M @ self.R)
         self.shift = shift
@@ -121,10 +121,10 @@ class InertiaRelief:
     @property
     def _M_product(self):
         """M for tall blocks (MKL's threaded product: M X costs half a shifted-factor solve),
-        made at the first solve, so that an eigen solve run before it does not hold a second copy."""
-        if self._M_copy is None:
-            self._M_copy = block_product(self.M)
-        return self._M_copy
+        made at the first solve, so that an eigen solve run before it does not hold it as well."""
+        if self._M_mkl is None:
+            self._M_mkl = block_product(self.M)
+        return self._M_mkl
 
     def _project(self, u: np.ndarray) -> np.ndarray:
         return u - self.R @ (self.R.T @ (self._M_product @ u))
@@ -172,8 +172,8 @@ class InertiaRelief:
         return self._project(u)
 
     def close(self) -> None:
-        """Free the copy of M for the products, and the factor if this object made it."""
-        self._M_copy = None
+        """Drop MKL's handle of M for the products, and free the factor if this object made it."""
+        self._M_mkl = None
         if self.owned:
             self.factor.free()
 

@@ -1,9 +1,10 @@
 """From an assembled FE model to a reduced, checked body: the one verb ``reduce_model``.
 
 Steps: interfaces (wheelset defaults: RBE3 journals and tread-ring node sets) -> coupled model
-u = T q -> one inertia-relief factorisation -> basis (Craig-Bampton or modal + residual
-flexibility, plus tread-harmonic attachment modes) -> frequency check against the full model (paired
-by MAC, labelled) -> static checks -> stress modes -> spin terms -> three-body wheelset parameters.
+u = T q -> (with fmax: a Sturm count of the modes below it) -> one inertia-relief factorisation ->
+basis (Craig-Bampton or modal + residual flexibility, plus tread-harmonic attachment modes) ->
+frequency check against the full model (paired by MAC, labelled) -> static checks -> centrifugal
+displacement -> three-body wheelset parameters -> (factor freed) stress modes -> spin terms.
 """
 
 from __future__ import annotations
@@ -18,8 +19,8 @@ from fe.mass_properties import mass_properties
 from fe.mesh import Mesh
 from fe.progress import step
 from fe.solvers import factorize, free_modes
-from fe.solvers.eigen import DEFAULT_SHIFT
-from wheelflex.errors import InputError
+from fe.solvers.eigen import DEFAULT_SHIFT, STURM_GUARD, eigenvalues_below
+from wheelflex.errors import InputError, SolverError
 from wheelflex.threads import reproducible_dense_algebra
 
 from .basis import orthogonalise, projected
@@ -29,12 +30,14 @@ from .inertia_relief import InertiaRelief, frequency_response_modes, unit_loads,
 from .interfaces import CoupledModel, Interface, couple, distributing_interface, mesh_interface, parse_interface
 from .invariants import MassInvariants, mass_invariants
 from .labels import mode_labels, node_blocks
-from .rotating import RotatingTerms, rotating_terms
+from .rotating import RotatingTerms, centrifugal_displacement, rotating_terms
 from .static_checks import StaticPair, WheelsetFlexibility, static_check, wheelset_flexibility
 from .stress_modes import block_surface_nodes, boundary_triangles, stress_modes
 from .tread import TreadRing, harmonic_loads, point_load, tread_ring
 
 METHODS = ("cb", "irm")
+#: attachment loads solved as one block right-hand side
+ATTACHMENT_CHUNK = 32
 #: wheelset groups written by ``wheelflex mesh`` that the default interfaces use
 JOURNALS = ("journal_left", "journal_right")
 TREAD_RINGS = ("tread_ring_left", "tread_ring_right")
@@ -204,17 +207,31 @@ def _stress_nodes(mesh: Mesh, groups: tuple[str, ...] | None) -> tuple[np.ndarra
 
 
 def _free_modes_to(K, M, R, n_modes: int | None, fmax_hz: float | None, solver, progress, method="block",
-                   factor=None):
-    """Free-free modes: n_modes of them, or every one below fmax_hz (asking for more until covered)."""
+                   factor=None, below: int | None = None):
+    """Free-free modes: n_modes of them, or every one below fmax_hz.
+
+    It asks for n_modes (at least 20), doubling until the highest lies above fmax_hz; ``below``,
+    the Sturm count of eigenvalues below fmax_hz, rigid modes included
+    (:func:`fe.solvers.eigen.eigenvalues_below`), raises the first request to all of those (plus
+    STURM_GUARD) and checks the result. (Fewer modes than n_modes are not asked for even where
+    the count allows: the attachment solves converge on the modes given to them, and at 196 k DOF
+    19 instead of 30 modes cost more there than the eigen solve saved.)"""
     kw = dict(solver=solver, rigid_modes=R, progress=progress, method=method, factor=factor)
     if fmax_hz is None:
         return free_modes(K, M, n_modes, **kw)
     n = max(n_modes or 0, 20)
+    if below is not None:
+        n = max(n, below - R.shape[1] + STURM_GUARD)
     while True:
         modes = free_modes(K, M, n, **kw)
         if modes.frequencies_hz[-1] > fmax_hz or n >= 400:
-            return modes
+            break
         n *= 2
+    found = int(np.sum(modes.frequencies_hz <= fmax_hz))
+    if below is not None and found != below - R.shape[1]:
+        raise SolverError(f"the free-free solve found {found} elastic modes below {fmax_hz:g} Hz where the "
+                          f"Sturm count has {below - R.shape[1]}: a mode was missed")
+    return modes
 
 
 @reproducible_dense_algebra()
@@ -261,6 +278,13 @@ def reduce_model(
         n_vectors = 6 + n_interface + (0 if harmonic is None else harmonic.shape[1]) + 2 * (options.n_modes or 60)
         _check_memory(model.K.shape[0], n_vectors)
     Tt = model.T.T.tocsr()
+    below = None
+    # the count checks the free-free modes up to fmax: the irm basis's, or cb's for the check
+    full_modes_to_fmax = options.method == "irm" or (options.check_modes is None and reference_modes is None)
+    if options.fmax_hz is not None and full_modes_to_fmax:
+        # before the shared factor, so that the two are never held at once
+        with step(f"Sturm count of the modes below {options.fmax_hz:g} Hz", progress):
+            below = eigenvalues_below(model.K, model.M, (2 * np.pi * options.fmax_hz) ** 2, solver)
     # one factorisation of K - sigma M serves the free-free eigen solves and every static solve
     with step("factorising K - sigma M (eigen and inertia-relief solves)", progress):
         shifted = factorize((model.K - DEFAULT_SHIFT * model.M).tocsr(), spd=True, solver=solver)
@@ -271,7 +295,7 @@ def reduce_model(
         if options.method == "irm":
             with step("free-free modes", progress):
                 fe_modes = _free_modes_to(model.K, model.M, R, options.n_modes, options.fmax_hz, solver, progress,
-                                          options.eigen_method, shifted)
+                                          options.eigen_method, shifted, below)
             keep = fe_modes.frequencies_hz <= options.fmax_hz if options.fmax_hz else slice(None)
             relief.use_modes(fe_modes.shapes, (2 * np.pi * fe_modes.frequencies_hz) ** 2)
             n_loads = n_interface + (0 if harmonic is None else harmonic.shape[1])
@@ -287,7 +311,9 @@ def reduce_model(
                 Phi[:, :6] = R
                 Phi[:, 6:6 + shapes.shape[1]] = shapes
                 if options.frequency_response is None:
-                    relief.solve(F, out=Phi[:, 6 + shapes.shape[1]:])
+                    # 32 loads at a time: the solve's temporaries, some six blocks of that width
+                    # beside the factor, were 3 GB of the peak with all 66 of a wheelset at 958 k DOF
+                    relief.solve(F, out=Phi[:, 6 + shapes.shape[1]:], chunk=min(options.rhs_block, ATTACHMENT_CHUNK))
                 else:
                     shift = (0.5 * (2 * np.pi * fe_modes.frequencies_hz[0]) ** 2
                              if options.frequency_response == "auto" else float(options.frequency_response))
@@ -323,7 +349,8 @@ def reduce_model(
                 with step("full free-free modes for the check", progress):
                     if options.check_modes is None:
                         fe_modes = _free_modes_to(model.K, model.M, R, None, f_valid, solver, progress,
-                                                  options.eigen_method, shifted)
+                                                  options.eigen_method, shifted,
+                                                  below if f_valid == options.fmax_hz else None)
                     else:
                         fe_modes = free_modes(model.K, model.M, options.check_modes, solver=solver, rigid_modes=R,
                                               progress=progress, method=options.eigen_method, factor=shifted)
@@ -334,19 +361,10 @@ def reduce_model(
                                     options.threshold_pct, fe_labels)
         with step("static checks", progress):
             static = _static_checks(basis, relief, model, mesh, rings)
-        stress_nodes, stress_blocks = _stress_nodes(mesh, options.stress_groups)
-        rot, centrifugal_stress = None, None
-        S = np.zeros((0, 6, basis.n_vectors))
-        if stress_nodes.size:
-            with step(f"stress modes at {stress_nodes.size} nodes", progress):
-                S = _stress_modes(mesh, materials, model.T, basis.vectors, stress_nodes, stress_blocks)
+        u_centrifugal = None
         if options.rotating:
-            with step("spin terms (gyroscopic, softening, centrifugal, stiffening)", progress):
-                rot = rotating_terms(mesh, materials, fem.scalar_mass, model.T, basis.vectors[:, basis.n_rigid:],
-                                     relief, progress)
-                if stress_nodes.size:
-                    centrifugal_stress = _stress_modes(mesh, materials, model.T, rot.centrifugal_displacement[:, None],
-                                                       stress_nodes, stress_blocks)[:, :, 0]
+            with step("centrifugal displacement", progress):
+                u_centrifugal = centrifugal_displacement(mesh, fem.scalar_mass, model.T, relief)
         flexibility = None
         if len(rings) == 2:
             with step("three-body wheelset parameters", progress):
@@ -355,6 +373,20 @@ def reduce_model(
     finally:
         relief.close()
         shifted.free()
+    # the steps below solve nothing: the factor (half of the peak memory) is already freed
+    stress_nodes, stress_blocks = _stress_nodes(mesh, options.stress_groups)
+    rot, centrifugal_stress = None, None
+    S = np.zeros((0, 6, basis.n_vectors))
+    if stress_nodes.size:
+        with step(f"stress modes at {stress_nodes.size} nodes", progress):
+            S = _stress_modes(mesh, materials, model.T, basis.vectors, stress_nodes, stress_blocks)
+    if options.rotating:
+        with step("spin terms (gyroscopic, softening, centrifugal, stiffening)", progress):
+            rot = rotating_terms(mesh, materials, fem.scalar_mass, model.T, basis.vectors[:, basis.n_rigid:],
+                                 None, progress, displacement=u_centrifugal)
+            if stress_nodes.size:
+                centrifugal_stress = _stress_modes(mesh, materials, model.T, u_centrifugal[:, None],
+                                                   stress_nodes, stress_blocks)[:, :, 0]
     with step("mass invariants", progress):
         invariants = mass_invariants(fem.scalar_mass, mesh.nodes, model.T, basis.vectors[:, basis.n_rigid:])
     with step("display surface", progress):

@@ -61,16 +61,27 @@ class RotatingTerms:
     centrifugal_displacement: np.ndarray
 
 
+def centrifugal_displacement(mesh: Mesh, scalar_mass: sp.spmatrix, T: sp.spmatrix, relief: InertiaRelief) -> np.ndarray:
+    """The quasi-static elastic displacement per unit Omega^2, (nq,) coupled DOFs, m s^2: the
+    centrifugal load of a rigid spin about y, balanced by inertia relief."""
+    f_c = centrifugal_load(scalar_mass, mesh.nodes, 1.0, SPIN_AXIS)
+    return relief.solve(sp.csr_matrix(T).T @ f_c)
+
+
 def rotating_terms(
     mesh: Mesh,
     materials: Materials,
     scalar_mass: sp.spmatrix,
     T: sp.spmatrix,
     elastic: np.ndarray,
-    relief: InertiaRelief,
+    relief: InertiaRelief | None,
     progress: bool = False,
+    displacement: np.ndarray | None = None,
 ) -> RotatingTerms:
-    """Project the spin terms on the elastic vectors ``elastic`` (nq, m) of the coupled DOFs."""
+    """Project the spin terms on the elastic vectors ``elastic`` (nq, m) of the coupled DOFs.
+
+    ``displacement``: :func:`centrifugal_displacement`, if already solved (then ``relief`` is not
+    needed, and its factor can be freed before K_sigma is assembled and projected)."""
     X = mesh.nodes.ravel()
     T = sp.csr_matrix(T)
     Tt = T.T.tocsr()
@@ -81,8 +92,7 @@ def rotating_terms(
     C = _project(T_product, Tt_product, soft, elastic)
     L = elastic.T @ (Tt @ (soft @ X))
     H = elastic.T @ (Tt @ (gyro @ X))
-    f_c = centrifugal_load(scalar_mass, mesh.nodes, 1.0, SPIN_AXIS)
-    u0_q = relief.solve(Tt @ f_c)
+    u0_q = centrifugal_displacement(mesh, scalar_mass, T, relief) if displacement is None else displacement
     sigma0, _ = gauss_point_stresses(mesh, T @ u0_q, materials)
     K_geo = geometric_stiffness(mesh, sigma0, progress=progress)
     Ks = _project(T_product, Tt_product, K_geo, elastic)

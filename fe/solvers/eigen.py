@@ -213,6 +213,31 @@ def rigid_threshold(K: sp.spmatrix, M: sp.spmatrix, rigid_tolerance: float) -> f
     return rigid_tolerance * float(np.mean(K.diagonal() / M.diagonal()))
 
 
+#: modes asked for beyond a Sturm count, so that the highest one found lies above the range
+STURM_GUARD = 2
+
+
+def eigenvalues_below(K: sp.spmatrix, M: sp.spmatrix, limit: float, solver: str | None = None) -> int | None:
+    """How many eigenvalues of K x = lambda M x lie below ``limit`` (rad^2/s^2): the Sturm count.
+
+    By Sylvester's law of inertia they are the negative pivots of an LDL^T factor of K - limit M
+    (one indefinite PARDISO factorisation, freed here). It tells an eigen solve how many modes a
+    frequency range holds before it starts, and checks afterwards that none was missed. Returns
+    None where no sure count can be had: without PARDISO, or when a pivot had to be perturbed
+    (``limit`` within rounding of an eigenvalue)."""
+    if (solver or default_solver()) != "pardiso":
+        return None
+    try:
+        factor = factorize((K - limit * M).tocsr(), spd=False, solver="pardiso")
+    except SolverError:
+        return None  # exactly singular: limit is an eigenvalue
+    try:
+        positive, negative, perturbed = factor.inertia
+    finally:
+        factor.free()
+    return negative if perturbed == 0 and positive + negative == K.shape[0] else None
+
+
 def _mass_normalise(vecs: np.ndarray, M: sp.spmatrix) -> np.ndarray:
     """The columns of a fresh array ``vecs`` scaled in place to unit M-norm."""
     norms = np.sqrt(np.einsum("ij,ij->j", vecs, block_product(M) @ vecs))

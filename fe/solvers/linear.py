@@ -142,6 +142,15 @@ class PardisoFactorization:
         return int(self._iparm[17])
 
     @property
+    def inertia(self) -> tuple[int, int, int]:
+        """(positive, negative, perturbed) pivots of an indefinite (``spd=False``) factor: by
+        Sylvester's law of inertia the counts of positive and negative eigenvalues, sure only if no
+        pivot was perturbed."""
+        if self.mtype != -2:
+            raise ValueError("the inertia is reported for indefinite (spd=False) factors")
+        return int(self._iparm[21]), int(self._iparm[22]), int(self._iparm[13])
+
+    @property
     def factor_bytes(self) -> int:
         """Memory PARDISO holds for the numerical factor, bytes."""
         return 1024 * int(self._iparm[16])

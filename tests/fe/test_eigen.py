@@ -167,3 +167,16 @@ def test_refinement_reaches_the_exact_pairs_from_a_poor_operator_in_several_step
     assert np.abs(vecs.T @ (M @ vecs) - np.eye(10)).max() < 1e-10
     residual = K @ vecs - (M @ vecs) * vals
     assert np.abs(residual).max() < 1e-6 * np.abs(K @ vecs).max()
+
+
+def test_sturm_count_gives_the_modes_below_a_frequency(cylinder_model):
+    """Sylvester's inertia of K - lambda M: the six rigid modes plus every elastic one below, also
+    between the two modes of a bending pair (equal up to the mesh's asymmetry)."""
+    from fe.solvers.eigen import eigenvalues_below
+
+    K, M = cylinder_model.K, cylinder_model.M
+    f = free_modes(K, M, 14, rigid_modes=rigid_body_modes(cylinder_model.mesh.nodes)).frequencies_hz
+    pair = int(np.argmin(np.diff(f)))  # the closest pair of modes
+    for limit_hz in (0.5 * f[0], 0.5 * (f[4] + f[5]), 0.5 * (f[pair] + f[pair + 1]), 0.5 * (f[12] + f[13])):
+        assert eigenvalues_below(K, M, (2 * np.pi * limit_hz) ** 2) == 6 + int(np.sum(f < limit_hz)), limit_hz
+    assert eigenvalues_below(K, M, (2 * np.pi * f[3]) ** 2, solver="superlu") is None  # no inertia from SuperLU

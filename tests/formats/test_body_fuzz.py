@@ -2,7 +2,8 @@
 
 Whatever the file holds, ``read_body`` either returns a body or raises one ``FormatError``; never
 another exception, never a hang (hypothesis' deadline), and never more memory than the file could
-hold (numpy's allocations are traced: the peak stays below what its stored bytes can expand to).
+hold (each read runs under an address-space limit, ``RLIMIT_AS``, of what its stored bytes can
+expand to, so any allocation beyond it, numpy's or HDF5's, fails and the case with it).
 The examples are derandomised, so CI runs the same cases each time; a read that takes longer
 than HANG_SECONDS ends the run with every thread's stack (faulthandler). The base files are bodies
 that the suite builds: the cylinder along y (RBE3 interface, spin terms, invariants, check) and
@@ -11,13 +12,14 @@ a small one that also has tread rings, load patterns and the full field.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import faulthandler
 import functools
 import os
+import resource
 import sys
 import tempfile
-import tracemalloc
 from pathlib import Path
 
 import h5py
@@ -73,21 +75,42 @@ def _bases() -> dict[str, bytes]:
 HANG_SECONDS = 120
 
 
+def _virtual_size() -> int:
+    """This process's address space now, bytes (``/proc/self/statm``, first field, in pages)."""
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[0]) * resource.getpagesize()
+
+
+@contextlib.contextmanager
+def _address_space_limit(extra: int):
+    """Allow this process ``extra`` bytes of address space beyond what it holds now, then restore.
+
+    Cheaper than tracemalloc (which more than doubled a case's time by tracing every Python object)
+    and stricter: HDF5's own allocations count too. An allocation past the limit raises
+    MemoryError, which is not a FormatError, so the case fails."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = _virtual_size() + extra
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
 def _read_within_bounds(path: str) -> None:
     """read_body, which may only fail with FormatError, allocating no more than the file holds,
     within HANG_SECONDS (a damaged variable-length string heap can take HDF5 a few seconds)."""
     size = os.path.getsize(path)
-    faulthandler.dump_traceback_later(HANG_SECONDS, exit=True)
-    tracemalloc.start()
+    faulthandler.dump_traceback_later(HANG_SECONDS, exit=True)  # its watchdog thread is made before the limit
     try:
-        read_body(path)
+        with _address_space_limit(MAX_EXPANSION * size + 64 * 2**20):
+            read_body(path)
     except FormatError as err:
         assert "\n" not in str(err) and str(err).startswith(path)
     finally:
-        _, peak = tracemalloc.get_traced_memory()
-        tracemalloc.stop()
         faulthandler.cancel_dump_traceback_later()
-    assert peak <= MAX_EXPANSION * size + 64 * 2**20, f"{peak} bytes traced for a {size}-byte file"
 
 
 def _scratch(data: bytes) -> str:
@@ -259,6 +282,16 @@ def test_the_bases_read():
         assert body.n_vectors > 6, name
     ringed = read_body(ringed_body_file())
     assert len(ringed.rings) == 2 and ringed.full_field is not None and ringed.load_labels
+
+
+def test_the_memory_bound_fails_an_oversized_allocation():
+    """The bound that every case reads under: an array past it cannot be had, one within it can."""
+    size = 1_000_000
+    with _address_space_limit(MAX_EXPANSION * size + 64 * 2**20):
+        np.empty(MAX_EXPANSION * size // 8).fill(1.0)  # within: allocated and touched
+        with pytest.raises(MemoryError):
+            np.empty(MAX_EXPANSION * size // 8 + 2**27)  # 1 GiB past it: refused
+    np.empty(2 * MAX_EXPANSION * size // 8)  # restored afterwards
 
 
 @pytest.mark.parametrize("strategy", [_byte_cases, _splice_cases, _structure_cases])

@@ -79,3 +79,20 @@ def test_a_basis_without_the_rigid_motions_is_reported(cylinder_model):
     R = rigid_body_modes(cylinder_model.mesh.nodes)
     with pytest.raises(SolverError, match="3 rigid-body modes instead of 6"):
         orthogonalise(R[:, :3], K, M, "test", expected_rigid=6)
+
+
+def test_fixed_interface_modes_to_a_frequency_are_counted_and_checked(cylinder_model, ends, monkeypatch):
+    """With fmax the Sturm count of K_ii says how many fixed-interface modes to ask for; a solve that
+    finds fewer below fmax than the count (a missed mode) is an error."""
+    import importlib
+
+    cb = importlib.import_module("reduction.craig_bampton")  # the module, not the function of that name
+    K, M = cylinder_model.K, cylinder_model.M
+    basis = craig_bampton(K, M, ends, 2, fmax_hz=6000.0)
+    every = craig_bampton(K, M, ends, 40).retained_hz
+    assert basis.retained_hz.size == int(np.sum(every <= 6000.0)) > 2  # all of them, from the count
+    assert np.allclose(basis.retained_hz, every[:basis.retained_hz.size], rtol=1e-9)
+    true_count = cb.eigenvalues_below
+    monkeypatch.setattr(cb, "eigenvalues_below", lambda *a: true_count(*a) + 1)
+    with pytest.raises(SolverError, match="Sturm count has .*: a mode was missed"):
+        craig_bampton(K, M, ends, 2, fmax_hz=6000.0)

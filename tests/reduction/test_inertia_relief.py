@@ -107,3 +107,22 @@ def test_a_basis_that_cannot_fit_in_memory_is_refused_before_the_long_steps():
     with pytest.raises(InputError, match="--tread-harmonics"):
         _check_memory(10**9, 10**4)
     _check_memory(1000, 10)
+
+
+def test_free_modes_to_a_frequency_follow_the_sturm_count(cylinder_model, rigid):
+    """The reduction's free-free modes up to fmax: asked for to the count (rigid modes included)
+    at once, not by doubling, all of them found; a count above what the solve finds is a missed
+    mode, an error."""
+    from fe.solvers.eigen import eigenvalues_below
+    from reduction.pipeline import _free_modes_to
+    from wheelflex.errors import SolverError
+
+    K, M = cylinder_model.K, cylinder_model.M
+    fmax = 3900.0
+    below = eigenvalues_below(K, M, (2 * np.pi * fmax) ** 2)
+    modes = _free_modes_to(K, M, rigid, 4, fmax, None, False, below=below)
+    every = free_modes(K, M, 30, rigid_modes=rigid).frequencies_hz
+    assert int(np.sum(modes.frequencies_hz <= fmax)) == below - 6 == int(np.sum(every <= fmax)) > 20
+    assert modes.frequencies_hz.size == below - 6 + 2  # the count and its guard: one solve, no doubling
+    with pytest.raises(SolverError, match="a mode was missed"):
+        _free_modes_to(K, M, rigid, None, fmax, None, False, below=below + 1)
