@@ -87,12 +87,15 @@ def test_fixed_interface_modes_to_a_frequency_are_counted_and_checked(cylinder_m
     import importlib
 
     cb = importlib.import_module("reduction.craig_bampton")  # the module, not the function of that name
+    from fe.solvers import Constraints, constrained_modes
+
     K, M = cylinder_model.K, cylinder_model.M
-    basis = craig_bampton(K, M, ends, 2, fmax_hz=6000.0)
-    every = craig_bampton(K, M, ends, 40).retained_hz
-    assert basis.retained_hz.size == int(np.sum(every <= 6000.0)) > 2  # all of them, from the count
+    fmax = 2500.0
+    basis = craig_bampton(K, M, ends, 2, fmax_hz=fmax)
+    every = constrained_modes(K, M, 16, Constraints(K.shape[0]).fix(ends), shift=0.0).frequencies_hz
+    assert every[-1] > fmax and basis.retained_hz.size == int(np.sum(every <= fmax)) > 2  # all, from the count
     assert np.allclose(basis.retained_hz, every[:basis.retained_hz.size], rtol=1e-9)
     true_count = cb.eigenvalues_below
     monkeypatch.setattr(cb, "eigenvalues_below", lambda *a: true_count(*a) + 1)
     with pytest.raises(SolverError, match="Sturm count has .*: a mode was missed"):
-        craig_bampton(K, M, ends, 2, fmax_hz=6000.0)
+        craig_bampton(K, M, ends, 2, fmax_hz=fmax)
