@@ -24,6 +24,7 @@ from wheelflex.threads import reproducible_dense_algebra
 
 from .basis import ReducedBasis, orthogonalise
 
+
 def constraint_modes(K: sp.spmatrix, boundary: np.ndarray, solver: str | None = None,
                      interior_factor=None) -> np.ndarray:
     """Static constraint modes, shape (n, len(boundary)): unit displacement of each interface DOF.
