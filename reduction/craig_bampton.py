@@ -89,18 +89,19 @@ def craig_bampton(
                          "craig_bampton", "interface_dofs")
     held = Constraints(n).fix(boundary)
     interior = held.independent()
+    K_ii = sp.csr_matrix(K)[interior][:, interior]
     below = None
     if fmax_hz is not None:
         # made and freed before K_ii's own factor, so that the two are never held at once
-        below = eigenvalues_below(sp.csr_matrix(K)[interior][:, interior], sp.csr_matrix(M)[interior][:, interior],
-                                  (2 * np.pi * fmax_hz) ** 2, solver)
+        below = eigenvalues_below(K_ii, sp.csr_matrix(M)[interior][:, interior], (2 * np.pi * fmax_hz) ** 2, solver)
         if below is not None:
             n_modes = min(max(n_modes, below + STURM_GUARD), n - boundary.size - 1)
     # the interface holds the body, so K_ii is positive definite: one factorisation of it gives
     # the constraint modes and serves every fixed-interface eigen solve (shift-invert at 0)
     factor = None
     try:
-        factor = factorize(sp.csr_matrix(K)[interior][:, interior], spd=True, solver=solver)
+        factor = factorize(K_ii, spd=True, solver=solver)
+        del K_ii  # the factor holds what the solves need: not kept through the eigen solve
         Psi = constraint_modes(K, boundary, solver, interior_factor=factor)
     except SolverError:
         if factor is not None:
