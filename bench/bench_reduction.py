@@ -58,6 +58,7 @@ class _Log(io.StringIO):
         return super().write(text)
 _log, _stderr = _Log(), sys.stderr
 sys.stderr = _log  # the steps' "done in" lines (and the progress bars) go here, not to the terminal
+fem = [fem]  # handed over, as wheelflex reduce does: the assembled K is dropped once coupled
 body = reduce_model(fem, materials, options, progress=True)
 sys.stderr = _stderr
 t = time.perf_counter() - t0

@@ -236,15 +236,26 @@ def _free_modes_to(K, M, R, n_modes: int | None, fmax_hz: float | None, solver, 
 
 @reproducible_dense_algebra()
 def reduce_model(
-    fem: FEModel, materials: Materials, options: ReductionOptions = ReductionOptions(), progress: bool = False,
-    reference_modes=None,
+    fem: FEModel | list[FEModel], materials: Materials, options: ReductionOptions = ReductionOptions(),
+    progress: bool = False, reference_modes=None,
 ) -> ReducedBody:
     """Reduce an assembled free body to a checked :class:`ReducedBody`.
+
+    ``fem``: the assembled model, or a one-element list holding it that the reduction empties
+    (``reduce_model([assemble(mesh, materials)], ...)``). Handed over so, the assembled stiffness
+    and mass are dropped once the interfaces are coupled, unless ``full_field`` writes them: the
+    reduction needs only the coupled ones, and the assembled K is 0.8 GB at 1 M DOF, held through
+    the eigen solve beside the factor otherwise.
 
     ``reference_modes``: the full model's free-free modes from an earlier reduction of the same
     mesh and interfaces (its ``reference_modes``), used for the frequency check instead of a new
     eigen solve when they reach far enough."""
+    if isinstance(fem, list):
+        if len(fem) != 1:
+            raise ValueError("hand the assembled model over as a list of one")
+        fem = fem.pop()
     mesh = fem.mesh
+    scalar_mass = fem.scalar_mass
     if options.method not in METHODS:
         raise InputError(f"unknown method {options.method!r} (one of {', '.join(METHODS)})", "--method")
     if options.fmax_hz is None and (options.n_modes is None or options.n_modes < 1):
@@ -270,6 +281,8 @@ def reduce_model(
 
     with step(f"coupling {len(interfaces)} interfaces", progress):
         model = couple(fem.K, fem.expanded_mass(), mesh.nodes, interfaces)
+        assembled_stiffness = fem.K if options.full_field else None
+        del fem  # the last reference if it was handed over: its K (and a kept M) are freed here
         R = model.rigid_modes(mesh.nodes, props.centre_of_mass)
         R = R @ np.linalg.inv(np.linalg.cholesky(R.T @ (model.M @ R)).T)  # M-orthonormal
         n_interface = model.all_interface_dofs.size
@@ -364,7 +377,7 @@ def reduce_model(
         u_centrifugal = None
         if options.rotating:
             with step("centrifugal displacement", progress):
-                u_centrifugal = centrifugal_displacement(mesh, fem.scalar_mass, model.T, relief)
+                u_centrifugal = centrifugal_displacement(mesh, scalar_mass, model.T, relief)
         flexibility = None
         if len(rings) == 2:
             with step("three-body wheelset parameters", progress):
@@ -382,13 +395,13 @@ def reduce_model(
             S = _stress_modes(mesh, materials, model.T, basis.vectors, stress_nodes, stress_blocks)
     if options.rotating:
         with step("spin terms (gyroscopic, softening, centrifugal, stiffening)", progress):
-            rot = rotating_terms(mesh, materials, fem.scalar_mass, model.T, basis.vectors[:, basis.n_rigid:],
+            rot = rotating_terms(mesh, materials, scalar_mass, model.T, basis.vectors[:, basis.n_rigid:],
                                  None, progress, displacement=u_centrifugal)
             if stress_nodes.size:
                 centrifugal_stress = _stress_modes(mesh, materials, model.T, u_centrifugal[:, None],
                                                    stress_nodes, stress_blocks)[:, :, 0]
     with step("mass invariants", progress):
-        invariants = mass_invariants(fem.scalar_mass, mesh.nodes, model.T, basis.vectors[:, basis.n_rigid:])
+        invariants = mass_invariants(scalar_mass, mesh.nodes, model.T, basis.vectors[:, basis.n_rigid:])
     with step("display surface", progress):
         tri = boundary_triangles(mesh)
         surface_nodes, local = np.unique(tri, return_inverse=True)
@@ -400,7 +413,7 @@ def reduce_model(
             every = np.arange(mesh.n_nodes)
             stress = stress_modes(mesh, materials, shapes, every).astype(np.float32)
             full_field = FullField(shapes=shapes, stress_modes=stress, cells=np.asarray(mesh.cells),
-                                   scalar_mass=sp.csr_matrix(fem.scalar_mass), stiffness=sp.csr_matrix(fem.K))
+                                   scalar_mass=sp.csr_matrix(scalar_mass), stiffness=sp.csr_matrix(assembled_stiffness))
     V = basis.vectors
     gram = projected(model.M, V)
     parameters = {**asdict(options), "solver": shifted.name, "shift_rad2_s2": DEFAULT_SHIFT,

@@ -137,11 +137,12 @@ def run_reduce(args: argparse.Namespace) -> int:
         raise InputError("give a mesh file or a wheelset (--preset, --spec, --cad)", "wheelflex reduce", "mesh")
     materials = _materials(args.material, mesh.block_names, known)
     with step(f"assembling {mesh.n_dofs} DOFs", show):
-        fem = assemble(mesh, materials, progress=show)
+        handed = [assemble(mesh, materials, progress=show)]
     from .cli import about_model
 
     with about_model(mesh.source):
-        body = reduce_model(fem, materials, options, progress=show)
+        # handed over in a list: the reduction drops the assembled stiffness once it has coupled it
+        body = reduce_model(handed, materials, options, progress=show)
     from formats.body_file import write_body
 
     write_body(body, args.output, mesh.nodes, input_files=_hashes(args))

@@ -1,0 +1,67 @@
+"""The reduction pipeline's handling of the assembled model it is given."""
+
+import gc
+import weakref
+
+import numpy as np
+import pytest
+
+from conftest import reference_cylinder
+from fe.assembly import assemble
+from fe.materials import STEEL
+from reduction import pipeline
+from reduction.pipeline import ReductionOptions, reduce_model
+
+def _model():
+    """A model of the reference cylinder of its own (the suite's cached one stays referenced)."""
+    return assemble(reference_cylinder(0.06), STEEL)
+
+
+OPTIONS = ReductionOptions(method="irm", n_modes=6, interfaces=("top:end_top:rbe3",), default_interfaces=False,
+                           check_modes=0)
+
+
+def _watch_factorisations(monkeypatch, assembled_stiffness):
+    """Record, at every factorisation the pipeline makes, whether the assembled K is still alive."""
+    alive = []
+    factorize = pipeline.factorize
+
+    def watched(*args, **kwargs):
+        gc.collect()
+        alive.append(assembled_stiffness() is not None)
+        return factorize(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "factorize", watched)
+    return alive
+
+
+def test_a_handed_over_model_drops_its_stiffness_before_the_factorisation(monkeypatch):
+    fem = _model()
+    stiffness = weakref.ref(fem.K)
+    alive = _watch_factorisations(monkeypatch, stiffness)
+    handed = [fem]
+    del fem
+    body = reduce_model(handed, STEEL, OPTIONS)
+    assert handed == [] and alive == [False]
+    # and the same body as from a model the caller keeps
+    fem = _model()
+    kept = reduce_model(fem, STEEL, OPTIONS)
+    assert fem.K is not None
+    assert np.array_equal(kept.eigenvalues, body.eigenvalues)
+
+
+def test_a_kept_model_and_a_full_field_keep_the_stiffness(monkeypatch):
+    fem = _model()
+    stiffness = weakref.ref(fem.K)
+    alive = _watch_factorisations(monkeypatch, stiffness)
+    reduce_model(fem, STEEL, OPTIONS)
+    handed = [fem]
+    del fem
+    body = reduce_model(handed, STEEL, ReductionOptions(**{**OPTIONS.__dict__, "full_field": True}))
+    assert alive == [True, True]
+    assert body.full_field.stiffness.shape == (body.n_dofs, body.n_dofs)
+
+
+def test_a_list_of_other_than_one_model_is_refused():
+    with pytest.raises(ValueError, match="list of one"):
+        reduce_model([], STEEL, OPTIONS)
