@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from fe.solvers import Constraints, constrained_modes, factorize
-from fe.solvers.eigen import STURM_GUARD, eigenvalues_below
+from fe.solvers.eigen import STURM_GUARD, check_sturm_count, eigenvalues_below
 from wheelflex.errors import InputError, SolverError
 from wheelflex.threads import reproducible_dense_algebra
 
@@ -118,9 +118,8 @@ def craig_bampton(
                                       factor=factor)
     finally:
         factor.free()
-    if below is not None and int(np.sum(fixed.frequencies_hz <= fmax_hz)) != below:
-        raise SolverError(f"the fixed-interface solve found {int(np.sum(fixed.frequencies_hz <= fmax_hz))} modes "
-                          f"below {fmax_hz:g} Hz where the Sturm count has {below}: a mode was missed")
+    if fmax_hz is not None:
+        check_sturm_count(fixed.frequencies_hz, fmax_hz, below, "fixed-interface")
     keep = slice(None) if fmax_hz is None else fixed.frequencies_hz <= fmax_hz
     parts = [Psi, fixed.shapes[:, keep]] + ([] if extra_vectors is None else [np.asarray(extra_vectors)])
     retained = fixed.frequencies_hz[keep]

@@ -19,8 +19,8 @@ from fe.mass_properties import mass_properties
 from fe.mesh import Mesh
 from fe.progress import step
 from fe.solvers import factorize, free_modes
-from fe.solvers.eigen import DEFAULT_SHIFT, STURM_GUARD, eigenvalues_below
-from wheelflex.errors import InputError, SolverError
+from fe.solvers.eigen import DEFAULT_SHIFT, STURM_GUARD, check_sturm_count, eigenvalues_below
+from wheelflex.errors import InputError
 from wheelflex.threads import reproducible_dense_algebra
 
 from .basis import orthogonalise, projected
@@ -227,10 +227,7 @@ def _free_modes_to(K, M, R, n_modes: int | None, fmax_hz: float | None, solver, 
         if modes.frequencies_hz[-1] > fmax_hz or n >= 400:
             break
         n *= 2
-    found = int(np.sum(modes.frequencies_hz <= fmax_hz))
-    if below is not None and found != below - R.shape[1]:
-        raise SolverError(f"the free-free solve found {found} elastic modes below {fmax_hz:g} Hz where the "
-                          f"Sturm count has {below - R.shape[1]}: a mode was missed")
+    check_sturm_count(modes.frequencies_hz, fmax_hz, None if below is None else below - R.shape[1], "free-free")
     return modes
 
 

@@ -238,6 +238,15 @@ def eigenvalues_below(K: sp.spmatrix, M: sp.spmatrix, limit: float, solver: str 
     return negative if perturbed == 0 and positive + negative == K.shape[0] else None
 
 
+def check_sturm_count(frequencies_hz: np.ndarray, fmax_hz: float, count: int | None, what: str) -> None:
+    """Raise :class:`SolverError` if an eigen solve found other than ``count`` (a Sturm count,
+    :func:`eigenvalues_below`; None: nothing to check) of ``what`` at or below ``fmax_hz``."""
+    found = int(np.sum(np.asarray(frequencies_hz) <= fmax_hz))
+    if count is not None and found != count:
+        raise SolverError(f"the {what} solve found {found} modes below {fmax_hz:g} Hz where the Sturm count "
+                          f"has {count}: a mode was missed")
+
+
 def _mass_normalise(vecs: np.ndarray, M: sp.spmatrix) -> np.ndarray:
     """The columns of a fresh array ``vecs`` scaled in place to unit M-norm."""
     norms = np.sqrt(np.einsum("ij,ij->j", vecs, block_product(M) @ vecs))
