@@ -133,6 +133,25 @@ def test_node_set_interface_dofs_are_the_nodes_dofs(cylinder_model):
     assert np.array_equal(u[ring.nodes].ravel(), np.arange(60.0))
 
 
+def test_coupled_matrices_are_the_congruent_products(cylinder_model):
+    """K_c and M_c, formed from the eliminated DOFs' rows alone, against T^T K T and T^T M T over
+    the whole of T, with an RBE2, an RBE3 and a node set at once."""
+    import scipy.sparse as sp
+
+    mesh = cylinder_model.mesh
+    ends = np.union1d(mesh.node_groups["end_top"], mesh.node_groups["end_bottom"])
+    interfaces = [rigid_interface("bottom", mesh.node_groups["end_bottom"], mesh.nodes),
+                  mesh_interface(mesh, "top", "end_top", "rbe3"),
+                  node_set_interface("ring", np.setdiff1d(mesh.node_groups["mantle"], ends)[:12], mesh.nodes)]
+    model = couple(cylinder_model.K, cylinder_model.M, mesh.nodes, interfaces)
+    T = model.T
+    assert model.free_dofs.size < T.shape[0]  # some DOFs were eliminated
+    for full, coupled in ((cylinder_model.K, model.K), (cylinder_model.M, model.M)):
+        product = (T.T @ sp.csr_matrix(full) @ T).tocsr()
+        assert coupled.shape == product.shape
+        assert abs(coupled - product).max() <= 1e-14 * abs(product).max()
+
+
 def test_interface_input_errors(cylinder_model):
     mesh = cylinder_model.mesh
     with pytest.raises(InputError, match="no group named 'nowhere'"):
