@@ -342,6 +342,7 @@ def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray) -> sp.csr_mat
     rows_free, rows_eliminated = A[free], A[eliminated]
     square = rows_free[:, free]
     upper = rows_free[:, eliminated] @ E  # (n_free, n)
+    del rows_free  # a copy of nearly all of A
     lower = E.T @ rows_eliminated[:, free]  # (n, n_free)
     inner = E.T @ rows_eliminated[:, eliminated] @ E  # (n, n)
 
