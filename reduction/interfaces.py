@@ -334,7 +334,7 @@ def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray) -> sp.csr_mat
     involve only the few eliminated DOFs: 1.6 s a matrix at 196 k DOF, against 2.3 s for the two
     sparse products over all of A, T^T (A T), that it replaces."""
     A = sp.csr_matrix(A)
-    n, n_free = T.shape[1], free.size
+    n = T.shape[1]
     is_eliminated = np.ones(A.shape[0], dtype=bool)
     is_eliminated[free] = False
     eliminated = np.flatnonzero(is_eliminated)
