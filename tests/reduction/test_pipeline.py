@@ -1,5 +1,6 @@
 """The reduction pipeline's handling of the assembled model it is given."""
 
+import dataclasses
 import gc
 import weakref
 
@@ -11,6 +12,7 @@ from fe.assembly import assemble
 from fe.materials import STEEL
 from reduction import pipeline
 from reduction.pipeline import ReductionOptions, reduce_model
+
 
 def _model():
     """A model of the reference cylinder of its own (the suite's cached one stays referenced)."""
@@ -57,7 +59,7 @@ def test_a_kept_model_and_a_full_field_keep_the_stiffness(monkeypatch):
     reduce_model(fem, STEEL, OPTIONS)
     handed = [fem]
     del fem
-    body = reduce_model(handed, STEEL, ReductionOptions(**{**OPTIONS.__dict__, "full_field": True}))
+    body = reduce_model(handed, STEEL, dataclasses.replace(OPTIONS, full_field=True))
     assert alive == [True, True]
     assert body.full_field.stiffness.shape == (body.n_dofs, body.n_dofs)
 
