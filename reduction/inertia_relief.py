@@ -10,11 +10,11 @@ does not depend on which support was chosen (a test checks it).
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 import scipy.sparse as sp
 
 from fe.solvers import factorize, free_modes
 from fe.solvers.dense import tall_subtract
-from fe.solvers.products import block_product
 from wheelflex.errors import SolverError
 
 from .basis import ReducedBasis, orthogonalise
@@ -35,6 +35,36 @@ def statically_determinate_support(coordinates: np.ndarray) -> np.ndarray:
     return np.array([3 * a, 3 * a + 1, 3 * a + 2, 3 * b + b_dirs[0], 3 * b + b_dirs[1], 3 * c + c_dir])
 
 
+def rigid_support(rigid_modes: np.ndarray) -> np.ndarray:
+    """Six DOFs that hold a free body's rigid motions best, for any model (coupled ones too, whose
+    DOFs are not all node translations): the rows of R that a column-pivoted QR of R^T picks, so
+    that R restricted to them is as far from singular as a greedy choice gets. Sorted.
+
+    Raises :class:`SolverError` if no six DOFs hold the six motions (R not of rank 6)."""
+    R = np.asarray(rigid_modes, dtype=float)
+    if R.ndim != 2 or R.shape[1] != 6:
+        raise ValueError(f"six rigid-body modes are needed, got shape {R.shape}")
+    upper, pivots = scipy.linalg.qr(R.T, mode="r", pivoting=True)
+    diagonal = np.abs(np.diag(upper[:, :6]))
+    if diagonal.min() <= 1e-8 * diagonal.max():
+        raise SolverError("the rigid-body modes are linearly dependent: no 3-2-1 support holds them")
+    return np.sort(pivots[:6])
+
+
+def held_on(K: sp.spmatrix, dofs: np.ndarray) -> sp.csr_matrix:
+    """K with the rows and columns of ``dofs`` replaced by those of the identity: a system of
+    the full size whose solution is zero at ``dofs`` and K's restricted one elsewhere (for a
+    right-hand side that is zero at ``dofs``). Solves then need no gather or scatter of the
+    free rows, each an (n, k) copy."""
+    A = sp.csr_matrix(K, dtype=float, copy=True)
+    dofs = np.asarray(dofs, dtype=np.int64)
+    for d in dofs:
+        A.data[A.indptr[d]:A.indptr[d + 1]] = 0.0
+    A.data[np.isin(A.indices, dofs)] = 0.0
+    A.eliminate_zeros()
+    return (A + sp.csr_matrix((np.ones(dofs.size), (dofs, dofs)), shape=A.shape)).tocsr()
+
+
 def unit_loads(n: int, dofs: np.ndarray) -> np.ndarray:
     """Unit loads, shape (n, len(dofs)): column k is a unit force on DOF dofs[k]."""
     return unit_loads_sparse(n, dofs).toarray()
@@ -50,47 +80,36 @@ class InertiaRelief:
     """Static responses of a free body: one factorisation of K on a 3-2-1 support, many solves.
 
     ``solve(F)`` balances each load by the rigid-body inertia it causes, solves on the support and
-    removes the rigid part, u = (I - R R^T M) K_support^-1 (I - M R R^T) F.
+    removes the rigid part, u = (I - R R^T M) K_support^-1 (I - M R R^T) F: one solve per load,
+    exact. The same operator, the flexibility G = (I - R R^T M) K_support^-1 (I - M R R^T) of the
+    elastic motions, is the free body's eigen operator at shift 0 (G M phi = phi / omega^2 for
+    the elastic modes, 0 for the rigid ones), so an eigen solve can share the factor
+    (:func:`fe.solvers.free_modes` with ``flexibility=``).
 
     Parameters
     ----------
     rigid_modes : ndarray (n, 6)
         M-orthonormal rigid-body modes.
     support
-        Six DOFs of a statically determinate support (:func:`statically_determinate_support`).
+        Six DOFs of a statically determinate support (:func:`statically_determinate_support`,
+        :func:`rigid_support`).
+    block
+        Columns solved at a time.
     """
 
-    def __init__(self, K: sp.spmatrix, M: sp.spmatrix, rigid_modes: np.ndarray, support: np.ndarray | None,
-                 solver: str | None = None, block: int = 128, shifted=None, shift: float = 0.0,
-                 tolerance: float = 1e-12) -> None:
-        n = K.shape[0]
+    def __init__(self, K: sp.spmatrix, M: sp.spmatrix, rigid_modes: np.ndarray, support: np.ndarray,
+                 solver: str | None = None, block: int = 128) -> None:
         self.block = block
         self.M = M
-        self._M_mkl = None
         self.R = np.asarray(rigid_modes)
         self._MR = np.asarray(M @ self.R)
-        self.shift = shift
-        self.tolerance = tolerance
-        if shifted is not None:
-            # K - shift M (shift < 0) is positive definite for a free body: no support needed
-            self.free = np.arange(n)
-            self.factor = shifted
-            self.owned = False
-        else:
-            self.free = np.setdiff1d(np.arange(n), np.asarray(support))
-            K = sp.csr_matrix(K)
-            self.factor = factorize(K[self.free][:, self.free], spd=True, solver=solver)
-            self.owned = True
+        self.support = np.asarray(support, dtype=np.int64)
+        self.factor = factorize(held_on(K, self.support), spd=True, solver=solver)
 
-    @classmethod
-    def on_shifted_factor(cls, K: sp.spmatrix, M: sp.spmatrix, rigid_modes: np.ndarray, factor, shift: float,
-                          block: int = 128) -> "InertiaRelief":
-        """The same operator from a factorisation of K - shift M (shift < 0) that an eigen solve
-        shares: u <- K_s^-1 (f_bal - shift M u) restricted to the elastic motions, which contracts
-        by |shift| / (omega_1^2 + |shift|) per step (about 1e-4 for a wheelset and a 1 Hz shift)."""
-        if not shift < 0:
-            raise ValueError("the shift must be negative")
-        return cls(K, M, rigid_modes, None, block=block, shifted=factor, shift=shift)
+    @property
+    def name(self) -> str:
+        """The direct solver of the supported factor."""
+        return f"{self.factor.name} (3-2-1 support)"
 
     def balance(self, F: np.ndarray) -> np.ndarray:
         """The load minus the rigid-body inertia forces it causes."""
@@ -109,73 +128,21 @@ class InertiaRelief:
             block = F[:, start:start + chunk]
             block = block.toarray() if sp.issparse(block) else np.asarray(block, dtype=float)
             F_bal = self.balance(block)
-            U[:, start:start + chunk] = self._elastic_solve(F_bal)
+            del block
+            F_bal[self.support] = 0.0  # the support rows of the held matrix are the identity: u = 0 there
+            u = self.factor.solve(F_bal)
+            del F_bal
+            U[:, start:start + chunk] = self._project(u)
         return U
 
-    def use_modes(self, shapes: np.ndarray, eigenvalues: np.ndarray) -> None:
-        """Known elastic modes (M-normalised, omega^2 in rad^2/s^2): on a shifted factor their part
-        of each response is corrected exactly, which leaves an error of |shift| / omega^2 of the
-        first mode not given, so the fixed point needs one or two steps instead of three or four."""
-        self.modes = (np.asarray(shapes), np.asarray(eigenvalues, dtype=float))
-
-    @property
-    def _M_product(self):
-        """M for tall blocks (MKL's threaded product: M X costs half a shifted-factor solve),
-        made at the first solve, so that an eigen solve run before it does not hold it as well."""
-        if self._M_mkl is None:
-            self._M_mkl = block_product(self.M)
-        return self._M_mkl
-
     def _project(self, u: np.ndarray) -> np.ndarray:
-        return u - self.R @ (self.R.T @ (self._M_product @ u))
-
-    def _projected_with_mass(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(u, M u) for u = (I - R R^T M) s, in place on s, from one product M s:
-        M u = M s - (M R)(R^T M s)."""
-        Ms = self._M_product @ s
-        coefficients = self.R.T @ Ms
-        tall_subtract(s, self.R, coefficients)
-        tall_subtract(Ms, self._MR, coefficients)
-        return s, Ms
-
-    def _elastic_solve(self, F_bal: np.ndarray) -> np.ndarray:
-        if not self.owned:
-            u = self.factor.solve(F_bal)
-            if getattr(self, "modes", None) is not None:
-                # the correction lies in the elastic modes' span, which the projection leaves alone
-                Phi, lam = self.modes
-                tall_subtract(u, Phi, -(Phi.T @ F_bal) * (1.0 / lam - 1.0 / (lam - self.shift))[:, None])
-            u, Mu = self._projected_with_mass(u)
-            size = max(np.linalg.norm(u), 1e-300)
-            previous = None
-            for _ in range(50):
-                # the next load F - shift M u is built in M u's memory, and the change in u's: with
-                # the factor alive, every (n, k) block held here counts towards the peak
-                Mu *= -self.shift
-                Mu += F_bal
-                solved = self.factor.solve(Mu)
-                del Mu
-                u_new, Mu = self._projected_with_mass(solved)
-                u -= u_new
-                change = np.linalg.norm(u) / size
-                u = u_new
-                # the fixed point is linear: its changes shrink by a constant rate rho, so the error
-                # left is about rho / (1 - rho) times the last change (rho from the last two changes)
-                rate = change / previous if previous else 1.0
-                left = change * rate / (1.0 - rate) if rate < 0.5 else change
-                if change < self.tolerance or left < self.tolerance:
-                    return u
-                previous = change
-            raise SolverError("static solve on the shifted factor did not converge (a mechanism?)")
-        u = np.zeros_like(F_bal)
-        u[self.free] = self.factor.solve(F_bal[self.free])
-        return self._project(u)
+        """u - R R^T M u, in place on u; R^T M u = (M R)^T u needs no product with M."""
+        tall_subtract(u, self.R, self._MR.T @ u)
+        return u
 
     def close(self) -> None:
-        """Drop MKL's handle of M for the products, and free the factor if this object made it."""
-        self._M_mkl = None
-        if self.owned:
-            self.factor.free()
+        """Free the factor."""
+        self.factor.free()
 
 
 def inertia_relief_modes(

@@ -18,15 +18,15 @@ from fe.assembly import FEModel, Materials, lumped_mass
 from fe.mass_properties import mass_properties
 from fe.mesh import Mesh
 from fe.progress import step
-from fe.solvers import factorize, free_modes
-from fe.solvers.eigen import DEFAULT_SHIFT, STURM_GUARD, check_sturm_count, eigenvalues_below
+from fe.solvers import free_modes
+from fe.solvers.eigen import STURM_GUARD, check_sturm_count, eigenvalues_below
 from wheelflex.errors import InputError
 from wheelflex.threads import reproducible_dense_algebra
 
 from .basis import orthogonalise, projected
 from .check import DEFAULT_THRESHOLD_PCT, FrequencyCheck, frequency_check
 from .craig_bampton import craig_bampton
-from .inertia_relief import InertiaRelief, frequency_response_modes, unit_loads, unit_loads_sparse
+from .inertia_relief import InertiaRelief, frequency_response_modes, rigid_support, unit_loads, unit_loads_sparse
 from .interfaces import CoupledModel, Interface, couple, distributing_interface, mesh_interface, parse_interface
 from .invariants import MassInvariants, mass_invariants
 from .labels import mode_labels, node_blocks
@@ -207,21 +207,17 @@ def _stress_nodes(mesh: Mesh, groups: tuple[str, ...] | None) -> tuple[np.ndarra
 
 
 def _free_modes_to(K, M, R, n_modes: int | None, fmax_hz: float | None, solver, progress, method="block",
-                   factor=None, below: int | None = None):
+                   flexibility=None, below: int | None = None):
     """Free-free modes: n_modes of them, or every one below fmax_hz.
 
-    It asks for n_modes (at least 20), doubling until the highest lies above fmax_hz; ``below``,
-    the Sturm count of eigenvalues below fmax_hz, rigid modes included
-    (:func:`fe.solvers.eigen.eigenvalues_below`), raises the first request to all of those (plus
-    STURM_GUARD) and checks the result. (Fewer modes than n_modes are not asked for even where
-    the count allows: the attachment solves converge on the modes given to them, and at 196 k DOF
-    19 instead of 30 modes cost more there than the eigen solve saved.)"""
-    kw = dict(solver=solver, rigid_modes=R, progress=progress, method=method, factor=factor)
+    Without ``below`` it asks for n_modes (at least 20), doubling until the highest lies above
+    fmax_hz; ``below``, the Sturm count of eigenvalues below fmax_hz, rigid modes included
+    (:func:`fe.solvers.eigen.eigenvalues_below`), makes the one request all of those plus
+    STURM_GUARD (and at least n_modes), and checks the result."""
+    kw = dict(solver=solver, rigid_modes=R, progress=progress, method=method, flexibility=flexibility)
     if fmax_hz is None:
         return free_modes(K, M, n_modes, **kw)
-    n = max(n_modes or 0, 20)
-    if below is not None:
-        n = max(n, below - R.shape[1] + STURM_GUARD)
+    n = max(n_modes or 0, 20 if below is None else below - R.shape[1] + STURM_GUARD)
     while True:
         modes = free_modes(K, M, n, **kw)
         if modes.frequencies_hz[-1] > fmax_hz or n >= 400:
@@ -295,19 +291,18 @@ def reduce_model(
         # before the shared factor, so that the two are never held at once
         with step(f"Sturm count of the modes below {options.fmax_hz:g} Hz", progress):
             below = eigenvalues_below(model.K, model.M, (2 * np.pi * options.fmax_hz) ** 2, solver)
-    # one factorisation of K - sigma M serves the free-free eigen solves and every static solve
-    with step("factorising K - sigma M (eigen and inertia-relief solves)", progress):
-        shifted = factorize((model.K - DEFAULT_SHIFT * model.M).tocsr(), spd=True, solver=solver)
-        relief = InertiaRelief.on_shifted_factor(model.K, model.M, R, shifted, DEFAULT_SHIFT, options.rhs_block)
+    # one factorisation of K on a 3-2-1 support serves every static solve (one solve per load)
+    # and the free-free eigen solves (the inertia-relief flexibility is their operator at shift 0)
+    with step("factorising K on a 3-2-1 support (eigen and inertia-relief solves)", progress):
+        relief = InertiaRelief(model.K, model.M, R, rigid_support(R), solver, options.rhs_block)
     try:
         extra_loads = None if harmonic is None else Tt @ harmonic
         fe_modes = None
         if options.method == "irm":
             with step("free-free modes", progress):
                 fe_modes = _free_modes_to(model.K, model.M, R, options.n_modes, options.fmax_hz, solver, progress,
-                                          options.eigen_method, shifted, below)
+                                          options.eigen_method, relief, below)
             keep = fe_modes.frequencies_hz <= options.fmax_hz if options.fmax_hz else slice(None)
-            relief.use_modes(fe_modes.shapes, (2 * np.pi * fe_modes.frequencies_hz) ** 2)
             n_loads = n_interface + (0 if harmonic is None else harmonic.shape[1])
             with step(f"inertia-relief attachment modes ({n_loads} loads)", progress):
                 # sparse: the relief densifies one block of columns at a time (a dense (n, 66) F
@@ -359,11 +354,11 @@ def reduce_model(
                 with step("full free-free modes for the check", progress):
                     if options.check_modes is None:
                         fe_modes = _free_modes_to(model.K, model.M, R, None, f_valid, solver, progress,
-                                                  options.eigen_method, shifted,
+                                                  options.eigen_method, relief,
                                                   below if f_valid == options.fmax_hz else None)
                     else:
                         fe_modes = free_modes(model.K, model.M, options.check_modes, solver=solver, rigid_modes=R,
-                                              progress=progress, method=options.eigen_method, factor=shifted)
+                                              progress=progress, method=options.eigen_method, flexibility=relief)
             n_check = (int(np.sum(fe_modes.frequencies_hz <= f_valid)) if options.check_modes is None
                        else options.check_modes)
             fe_labels = points.labels(fe_modes.shapes[:, :n_check], fe_modes.frequencies_hz[:n_check])
@@ -382,7 +377,6 @@ def reduce_model(
                 flexibility = wheelset_flexibility(relief, model.T, mesh.nodes, readers[0], readers[1])
     finally:
         relief.close()
-        shifted.free()
     # the steps below solve nothing: the factor (half of the peak memory) is already freed
     stress_nodes, stress_blocks = _stress_nodes(mesh, options.stress_groups)
     rot, centrifugal_stress = None, None
@@ -413,7 +407,7 @@ def reduce_model(
                                    scalar_mass=sp.csr_matrix(scalar_mass), stiffness=sp.csr_matrix(assembled_stiffness))
     V = basis.vectors
     gram = projected(model.M, V)
-    parameters = {**asdict(options), "solver": shifted.name, "shift_rad2_s2": DEFAULT_SHIFT,
+    parameters = {**asdict(options), "solver": relief.name, "support_dofs": relief.support.tolist(),
                   "orthogonality_residual": float(np.abs(gram - np.eye(V.shape[1])).max()),
                   "rigid_mass_residual": float(abs(gram[0, 0] - 1.0))}
     omega = np.sqrt(np.abs(basis.eigenvalues[basis.n_rigid:]))

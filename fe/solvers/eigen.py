@@ -21,6 +21,11 @@ not for residual-sensitive uses, which should ask for 'double'). The single fact
 better-conditioned matrix, so its shift is at least MIXED_SHIFT_SCALE * mean(diag K / diag M)
 below zero (about 30 Hz for a steel wheelset at 1 M DOF). ``precision='double'`` gives the plain
 double-precision solve.
+
+A free body can also be solved on an operator shared with static solves instead of a factor of
+K - sigma M: ``flexibility``, the inertia-relief flexibility G of the body held on a statically
+determinate support (one factor of K_support; G M phi = phi / omega^2 for the elastic modes, 0
+for the rigid ones), which the reduction uses so that each of its static loads is one exact solve.
 """
 
 from __future__ import annotations
@@ -269,6 +274,7 @@ def free_modes(
     factor=None,
     precision: str = "auto",
     max_subspace: int | None = None,
+    flexibility=None,
 ) -> Modes:
     """The lowest ``n_modes`` elastic modes of an unsupported body, and its rigid-body modes.
 
@@ -299,6 +305,14 @@ def free_modes(
         Largest Lanczos subspace, vectors (block method; default max(8 k, 200) for k wanted
         pairs): it bounds the memory (n x max_subspace doubles); too small a space is a
         :class:`SolverError` naming the pairs that converged.
+    flexibility
+        Instead of a factor of K - shift M: an object whose ``solve(F)`` (F of shape (n, b))
+        returns the elastic static response G F = (I - R R^T M) K_support^-1 (I - M R R^T) F
+        of the free body held on a statically determinate support (and whose ``name`` is that
+        of its solver), shared with the caller's static solves
+        (:class:`reduction.inertia_relief.InertiaRelief`). The search then runs at shift 0 on
+        G M, whose rigid modes are exactly 0 rather than 1 / |shift|; ``rigid_modes`` are needed
+        and are the rigid modes of the result, and ``shift`` is not used.
 
     Raises
     ------
@@ -306,7 +320,11 @@ def free_modes(
         Not exactly ``expected_rigid`` near-zero modes (mechanism or disconnected parts), or no
         convergence.
     """
-    if shift >= 0:
+    if flexibility is not None:
+        if rigid_modes is None or factor is not None:
+            raise ValueError("a flexibility operator needs the rigid modes, and no factor beside it")
+        shift, precision = 0.0, "double"
+    elif shift >= 0:
         raise ValueError("the shift of a free-free solve must be negative")
     if precision not in ("auto", "mixed", "double"):
         raise ValueError(f"unknown precision {precision!r} (auto, mixed, double)")
@@ -317,7 +335,8 @@ def free_modes(
     mixed = precision == "mixed" or (precision == "auto" and mixed_applies)
     timings: dict = {}
     threshold = rigid_threshold(K, M, rigid_tolerance)
-    if rigid_modes is not None and method == "block":
+    if rigid_modes is not None and (method == "block" or flexibility is not None):
+        # (with a flexibility, ARPACK too searches the elastic modes only: G M R = 0)
         X = np.asarray(rigid_modes, dtype=float)
         X, _, _ = m_orthonormalise(X, M @ X, np.linalg.norm(X))
         energy = np.einsum("ij,ij->j", X, K @ X)
@@ -336,8 +355,8 @@ def free_modes(
             vals, vecs, name, count, shift = result
         else:
             vals, vecs, name, count = _shift_invert(
-                K, M, n_modes, shift, solver, progress, method, deflate=X, timings=timings, factor=factor,
-                max_subspace=max_subspace,
+                K, M, n_modes, shift, solver, progress, method, deflate=X, timings=timings,
+                factor=factor if flexibility is None else flexibility, max_subspace=max_subspace,
             )
         vals = np.concatenate([energy, vals])
         vecs = np.hstack([X, vecs])

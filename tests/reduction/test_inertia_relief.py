@@ -74,30 +74,34 @@ def test_frequency_response_modes_give_the_exact_dynamic_response_at_the_shift(c
     relief.close()
 
 
-def test_shifted_factor_gives_the_same_static_responses_as_a_support(cylinder_model, rigid):
-    from fe.solvers import factorize
-    from fe.solvers.eigen import DEFAULT_SHIFT
-    from reduction.inertia_relief import InertiaRelief
+def test_the_supported_flexibility_is_the_eigen_operator_at_shift_zero(cylinder_model, rigid):
+    """One factor on a 3-2-1 support serves the reduction's static solves and its eigen solve:
+    the free-free modes from G M equal those of shift-invert Lanczos on K - sigma M, and a support
+    picked from the rigid modes alone (as on a coupled model) holds the body like the geometric one."""
+    from reduction.inertia_relief import InertiaRelief, rigid_support
 
     K, M, nodes = cylinder_model.K, cylinder_model.M, cylinder_model.mesh.nodes
+    support = rigid_support(rigid)
+    assert support.size == 6 and np.linalg.cond(rigid[support]) < 1e3
     F = unit_loads(K.shape[0], dofs_of(cylinder_model.mesh.node_groups["end_top"][:4]))
-    supported = InertiaRelief(K, M, rigid, statically_determinate_support(nodes))
-    factor = factorize((K - DEFAULT_SHIFT * M).tocsr())
-    shifted = InertiaRelief.on_shifted_factor(K, M, rigid, factor, DEFAULT_SHIFT, block=5)
-    a, b = supported.solve(F), shifted.solve(F)
+    geometric = InertiaRelief(K, M, rigid, statically_determinate_support(nodes))
+    picked = InertiaRelief(K, M, rigid, support, block=5)
+    a, b = geometric.solve(F), picked.solve(F)
     assert np.linalg.norm(a - b) < 1e-10 * np.linalg.norm(a)
-    supported.close()
-    shifted.close()  # leaves the shared factor alive
-    assert np.allclose(factor.solve(F[:, 0]), factor.solve(F[:, 0]))
-    # as the reduction uses it: the lowest free modes given, whose part is then exact from the start
-    # (the fixed point stops on its observed contraction rate, which must not stop it early)
-    modes = free_modes(K, M, 8, rigid_modes=rigid, factor=factor)
-    shifted = InertiaRelief.on_shifted_factor(K, M, rigid, factor, DEFAULT_SHIFT, block=5)
-    shifted.use_modes(modes.shapes, (2 * np.pi * modes.frequencies_hz) ** 2)
-    c = shifted.solve(F)
-    assert np.linalg.norm(a - c) < 1e-10 * np.linalg.norm(a)
-    assert np.abs(rigid.T @ (M @ c)).max() < 1e-12 * np.abs(c).max()  # no rigid part left
-    factor.free()
+    assert np.abs(rigid.T @ (M @ b)).max() < 1e-12 * np.abs(b).max()  # no rigid part left
+    F_bal = picked.balance(F)
+    assert np.linalg.norm(K @ b - F_bal) < 1e-9 * np.linalg.norm(F_bal)  # K u = f_bal on the free body
+    geometric.close()
+    shifted = free_modes(K, M, 12, rigid_modes=rigid, precision="double")
+    held = free_modes(K, M, 12, rigid_modes=rigid, flexibility=picked)
+    assert held.shift == 0.0 and held.solver == "pardiso (3-2-1 support)" and held.n_rigid == 6
+    assert np.abs(held.frequencies_hz / shifted.frequencies_hz - 1).max() < 1e-9
+    assert np.abs(np.abs(np.einsum("ij,ij->j", held.shapes, M @ shifted.shapes)) - 1).max() < 1e-6
+    arpack = free_modes(K, M, 12, rigid_modes=rigid, flexibility=picked, method="arpack")
+    assert np.abs(arpack.frequencies_hz / shifted.frequencies_hz - 1).max() < 1e-9
+    picked.close()
+    with pytest.raises(ValueError, match="rigid modes"):
+        free_modes(K, M, 12, flexibility=picked)
 
 
 def test_a_basis_that_cannot_fit_in_memory_is_refused_before_the_long_steps():

@@ -10,7 +10,7 @@ import pytest
 from conftest import reference_cylinder
 from fe.assembly import assemble
 from fe.materials import STEEL
-from reduction import pipeline
+from reduction import inertia_relief
 from reduction.pipeline import ReductionOptions, reduce_model
 
 
@@ -24,16 +24,17 @@ OPTIONS = ReductionOptions(method="irm", n_modes=6, interfaces=("top:end_top:rbe
 
 
 def _watch_factorisations(monkeypatch, assembled_stiffness):
-    """Record, at every factorisation the pipeline makes, whether the assembled K is still alive."""
+    """Record, at every factorisation the pipeline makes (the one of K on a 3-2-1 support that
+    its eigen and static solves share), whether the assembled K is still alive."""
     alive = []
-    factorize = pipeline.factorize
+    factorize = inertia_relief.factorize
 
     def watched(*args, **kwargs):
         gc.collect()
         alive.append(assembled_stiffness() is not None)
         return factorize(*args, **kwargs)
 
-    monkeypatch.setattr(pipeline, "factorize", watched)
+    monkeypatch.setattr(inertia_relief, "factorize", watched)
     return alive
 
 
