@@ -123,17 +123,21 @@ class InertiaRelief:
         chunk = chunk or self.block
         if F.ndim == 1:
             return self.solve(F.reshape(-1, 1) if not sp.issparse(F) else F, chunk)[:, 0]
+        if out is None and F.shape[1] <= chunk:
+            return self._solve_block(F)  # (an eigen solve's block: no second (n, k) array)
         U = np.empty(F.shape) if out is None else out
         for start in range(0, F.shape[1], chunk):
-            block = F[:, start:start + chunk]
-            block = block.toarray() if sp.issparse(block) else np.asarray(block, dtype=float)
-            F_bal = self.balance(block)
-            del block
-            F_bal[self.support] = 0.0  # the support rows of the held matrix are the identity: u = 0 there
-            u = self.factor.solve(F_bal)
-            del F_bal
-            U[:, start:start + chunk] = self._project(u)
+            U[:, start:start + chunk] = self._solve_block(F[:, start:start + chunk])
         return U
+
+    def _solve_block(self, F) -> np.ndarray:
+        F = F.toarray() if sp.issparse(F) else np.asarray(F, dtype=float)
+        F_bal = self.balance(F)
+        del F
+        F_bal[self.support] = 0.0  # the support rows of the held matrix are the identity: u = 0 there
+        u = self.factor.solve(F_bal)
+        del F_bal
+        return self._project(u)
 
     def _project(self, u: np.ndarray) -> np.ndarray:
         """u - R R^T M u, in place on u; R^T M u = (M R)^T u needs no product with M."""
