@@ -104,7 +104,12 @@ class InertiaRelief:
         self.R = np.asarray(rigid_modes)
         self._MR = np.asarray(M @ self.R)
         self.support = np.asarray(support, dtype=np.int64)
-        self.factor = factorize(held_on(K, self.support), spd=True, solver=solver)
+        try:
+            self.factor = factorize(held_on(K, self.support), spd=True, solver=solver)
+        except SolverError:
+            # six supports hold the six rigid motions: a singular rest is a motion they do not hold
+            raise SolverError("the body on a 3-2-1 support is singular: a mechanism or parts that are not "
+                              "connected (more than six zero-energy motions)") from None
 
     @property
     def name(self) -> str:
