@@ -300,7 +300,7 @@ def free_modes(
         caller can share it with other solves (:class:`reduction.inertia_relief.InertiaRelief`).
     precision
         'mixed' (single-precision search, exact refinement; PARDISO, block method, rigid modes
-        given, no ``factor``), 'double', or 'auto': mixed where it applies, else double.
+        given, no ``factor`` or ``flexibility``), 'double', or 'auto': mixed where it applies, else double.
     max_subspace
         Largest Lanczos subspace, vectors (block method; default max(8 k, 200) for k wanted
         pairs): it bounds the memory (n x max_subspace doubles); too small a space is a
@@ -323,15 +323,16 @@ def free_modes(
     if flexibility is not None:
         if rigid_modes is None or factor is not None:
             raise ValueError("a flexibility operator needs the rigid modes, and no factor beside it")
-        shift, precision = 0.0, "double"
+        shift = 0.0
     elif shift >= 0:
         raise ValueError("the shift of a free-free solve must be negative")
     if precision not in ("auto", "mixed", "double"):
         raise ValueError(f"unknown precision {precision!r} (auto, mixed, double)")
-    mixed_applies = (factor is None and rigid_modes is not None and method == "block"
+    mixed_applies = (factor is None and flexibility is None and rigid_modes is not None and method == "block"
                      and (solver or default_solver()) == "pardiso")
     if precision == "mixed" and not mixed_applies:
-        raise ValueError("mixed precision needs PARDISO, the block method, rigid_modes and no given factor")
+        raise ValueError("mixed precision needs PARDISO, the block method, rigid_modes and no given factor "
+                         "or flexibility")
     mixed = precision == "mixed" or (precision == "auto" and mixed_applies)
     timings: dict = {}
     threshold = rigid_threshold(K, M, rigid_tolerance)
