@@ -23,7 +23,7 @@ from wheelflex.errors import FormatError
 from wheelflex.io import atomic_path
 
 FORMAT = "wheelflex-flexible-body"
-VERSION = "1.2.0"  # 1.1: /invariants/shape_shape, /full_field; 1.2: fixed-length text
+VERSION = "1.2.1"  # 1.1: /invariants/shape_shape, /full_field; 1.2: fixed-length text; 1.2.1: support_dofs in the provenance
 STRESS_COMPONENTS = ("xx", "yy", "zz", "yz", "xz", "xy")
 
 
