@@ -383,16 +383,18 @@ def reduce_model(
     S = np.zeros((0, 6, basis.n_vectors))
     if stress_nodes.size:
         with step(f"stress modes at {stress_nodes.size} nodes", progress):
-            S = _stress_modes(mesh, materials, model.T, basis.vectors, stress_nodes, stress_blocks)
+            # the centrifugal displacement's stresses in the same pass: the elements' geometry is
+            # the larger part of a pass and is the same for both
+            extra = None if u_centrifugal is None else u_centrifugal[:, None]
+            S = _stress_modes(mesh, materials, model.T, basis.vectors, stress_nodes, stress_blocks, extra)
+            if extra is not None:
+                S, centrifugal_stress = np.ascontiguousarray(S[:, :, :-1]), S[:, :, -1].copy()
+    with step("mass invariants", progress):
+        invariants = mass_invariants(scalar_mass, mesh.nodes, model.T, basis.vectors[:, basis.n_rigid:])
     if options.rotating:
         with step("spin terms (gyroscopic, softening, centrifugal, stiffening)", progress):
             rot = rotating_terms(mesh, materials, scalar_mass, model.T, basis.vectors[:, basis.n_rigid:],
-                                 None, progress, displacement=u_centrifugal)
-            if stress_nodes.size:
-                centrifugal_stress = _stress_modes(mesh, materials, model.T, u_centrifugal[:, None],
-                                                   stress_nodes, stress_blocks)[:, :, 0]
-    with step("mass invariants", progress):
-        invariants = mass_invariants(scalar_mass, mesh.nodes, model.T, basis.vectors[:, basis.n_rigid:])
+                                 None, progress, displacement=u_centrifugal, shape_shape=invariants.shape_shape)
     with step("display surface", progress):
         tri = boundary_triangles(mesh)
         surface_nodes, local = np.unique(tri, return_inverse=True)
@@ -433,12 +435,15 @@ def reduce_model(
     )
 
 
-def _stress_modes(mesh, materials, T, vectors, nodes, blocks) -> np.ndarray:
-    """Stress modes of coupled-DOF vectors: only the rows of T the elements around the nodes use."""
+def _stress_modes(mesh, materials, T, vectors, nodes, blocks, extra=None) -> np.ndarray:
+    """Stress modes of coupled-DOF vectors (and of ``extra`` ones after them, without a copy of
+    ``vectors``): only the rows of T the elements around the nodes use."""
     wanted = np.zeros(mesh.n_nodes, dtype=bool)
     wanted[nodes] = True
     near_nodes = np.unique(mesh.cells[wanted[mesh.cells].any(axis=1)])
-    return stress_modes(mesh, materials, _rows(T, near_nodes) @ vectors, nodes, blocks, vector_nodes=near_nodes)
+    rows = _rows(T, near_nodes)
+    local = rows @ vectors if extra is None else np.column_stack([rows @ vectors, rows @ extra])
+    return stress_modes(mesh, materials, local, nodes, blocks, vector_nodes=near_nodes)
 
 
 @dataclass(frozen=True, eq=False)

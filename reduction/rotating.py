@@ -11,7 +11,9 @@ With the elastic basis Phi (mass-normalised, full DOFs u = Phi q) and X the refe
 - the centrifugal stress itself at the stress nodes, per unit Omega^2.
 
 Everything is computed on the coupled DOFs (u = T q of :mod:`reduction.interfaces`) a block of
-vectors at a time, so the full-DOF mode shapes are never formed.
+vectors at a time, so the full-DOF mode shapes are never formed. G and C are sums over the
+shape-shape integrals P of the mass invariants (:func:`spin_matrices`) where those are at hand:
+the same numbers without two more products over the mesh.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import scipy.sparse as sp
 
 from fe.assembly import Materials
 from fe.mesh import Mesh
-from fe.rotating import centrifugal_load, geometric_stiffness, gyroscopic_operator, spin_softening_operator
+from fe.rotating import centrifugal_load, geometric_stiffness, gyroscopic_operator, skew, spin_softening_operator
 from fe.solvers.products import block_product
 from fe.stress import gauss_point_stresses
 
@@ -68,6 +70,19 @@ def centrifugal_displacement(mesh: Mesh, scalar_mass: sp.spmatrix, T: sp.spmatri
     return relief.solve(sp.csr_matrix(T).T @ f_c)
 
 
+def spin_matrices(shape_shape: np.ndarray, axis: np.ndarray = SPIN_AXIS) -> tuple[np.ndarray, np.ndarray]:
+    """(G, C), each (m, m), of elastic vectors from their shape-shape integrals.
+
+    ``shape_shape`` (m, m, 3, 3) is P[i, j, p, r] = int rho phi_i,p phi_j,r dV
+    (:attr:`reduction.invariants.MassInvariants.shape_shape`). Since M_s (x) A gives
+    phi_i^T (M_s (x) A) phi_j = sum_pr A_pr P[i, j, p, r] for any 3 x 3 A, G takes A = e~ and C
+    takes A = I - e e^T. Returned exactly skew-symmetric and symmetric."""
+    e = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    G = np.einsum("ijpr,pr->ij", shape_shape, skew(e))
+    C = np.einsum("ijpr,pr->ij", shape_shape, np.eye(3) - np.outer(e, e))
+    return 0.5 * (G - G.T), 0.5 * (C + C.T)
+
+
 def rotating_terms(
     mesh: Mesh,
     materials: Materials,
@@ -77,19 +92,28 @@ def rotating_terms(
     relief: InertiaRelief | None,
     progress: bool = False,
     displacement: np.ndarray | None = None,
+    shape_shape: np.ndarray | None = None,
 ) -> RotatingTerms:
     """Project the spin terms on the elastic vectors ``elastic`` (nq, m) of the coupled DOFs.
 
     ``displacement``: :func:`centrifugal_displacement`, if already solved (then ``relief`` is not
-    needed, and its factor can be freed before K_sigma is assembled and projected)."""
+    needed, and its factor can be freed before K_sigma is assembled and projected).
+    ``shape_shape``: the mass invariants' P of the same vectors, if already formed: G and C then
+    come from it (:func:`spin_matrices`) instead of two projections over the mesh (6.8 of 13.1 s
+    at 196 k DOF, 380 vectors)."""
     X = mesh.nodes.ravel()
     T = sp.csr_matrix(T)
     Tt = T.T.tocsr()
     gyro = gyroscopic_operator(scalar_mass, SPIN_AXIS)
     soft = spin_softening_operator(scalar_mass, SPIN_AXIS)
-    T_product, Tt_product = block_product(T), block_product(Tt)  # wrapped once for the three projections
-    G = _project(T_product, Tt_product, gyro, elastic, skew=True)
-    C = _project(T_product, Tt_product, soft, elastic)
+    T_product, Tt_product = block_product(T), block_product(Tt)  # wrapped once for the projections
+    if shape_shape is not None:
+        if shape_shape.shape != (elastic.shape[1], elastic.shape[1], 3, 3):
+            raise ValueError(f"shape_shape {shape_shape.shape} is not that of {elastic.shape[1]} vectors")
+        G, C = spin_matrices(shape_shape)
+    else:
+        G = _project(T_product, Tt_product, gyro, elastic, skew=True)
+        C = _project(T_product, Tt_product, soft, elastic)
     L = elastic.T @ (Tt @ (soft @ X))
     H = elastic.T @ (Tt @ (gyro @ X))
     u0_q = centrifugal_displacement(mesh, scalar_mass, T, relief) if displacement is None else displacement

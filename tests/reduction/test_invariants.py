@@ -10,6 +10,7 @@ from fe.materials import STEEL
 from fe.rotating import skew
 from fe.solvers import free_modes
 from reduction.invariants import mass_invariants
+from reduction.rotating import spin_matrices
 
 
 def test_rigid_rotations_give_the_closed_form_first_order_inertia(cylinder_model):
@@ -45,6 +46,30 @@ def test_elastic_basis_invariants_agree_with_the_spin_terms(cylinder_model):
     L = V.T @ (P @ mesh.nodes.ravel())
     assert np.allclose(-inv.oe @ np.array([0, 1, 0, 0, 0, 0.0]), L, atol=1e-10 * np.abs(L).max())
     assert np.allclose(inv.ge, -np.transpose(inv.ge, (1, 0, 2)))
+
+
+def test_spin_matrices_from_the_shape_shape_integrals_are_the_projected_operators(cylinder_model):
+    """G and C summed from the invariants' P (what the reduction stores) against Phi^T (M_s (x) e~) Phi
+    and Phi^T (M_s (x) (I - e e^T)) Phi formed with the operators, for spin about y and about a
+    skew axis, on coupled vectors (T not the identity: a random sparse coupling)."""
+    from fe.rotating import gyroscopic_operator, spin_softening_operator
+
+    mesh = cylinder_model.mesh
+    modes = free_modes(cylinder_model.K, cylinder_model.M, 6, rigid_modes=rigid_body_modes(mesh.nodes))
+    rng = np.random.default_rng(7)
+    n = mesh.n_dofs
+    T = (sp.identity(n, format="csr") + sp.random(n, n, density=2e-4, random_state=rng, format="csr")).tocsr()
+    V = modes.shapes + 1e-3 * rng.standard_normal(modes.shapes.shape)  # not an eigenbasis: every entry counts
+    inv = mass_invariants(cylinder_model.scalar_mass, mesh.nodes, T, V, chunk=4)
+    U = T @ V
+    for axis in ([0.0, 1.0, 0.0], [0.3, -0.5, 0.8]):
+        G, C = spin_matrices(inv.shape_shape, np.array(axis))
+        G_ref = U.T @ (gyroscopic_operator(cylinder_model.scalar_mass, axis) @ U)
+        C_ref = U.T @ (spin_softening_operator(cylinder_model.scalar_mass, axis) @ U)
+        scale = np.abs(C_ref).max()
+        assert np.abs(G - G_ref).max() <= 1e-12 * scale and np.abs(C - C_ref).max() <= 1e-12 * scale
+        assert np.abs(G_ref).max() > 1e-3 * scale  # the gyroscopic coupling is not trivially zero here
+        assert np.array_equal(G, -G.T) and np.array_equal(C, C.T)
 
 
 def test_second_order_term_has_the_closed_form_of_rigid_rotations(cylinder_model):
