@@ -18,6 +18,7 @@ from .assembly import NodePattern, element_chunks, expand_to_dofs, node_pattern
 from .geometry import element_geometry
 from .kernels import scatter_scalar
 from .mesh import Mesh
+from .solvers.products import block_product
 from .stress import voigt_to_tensor
 
 
@@ -63,7 +64,7 @@ def geometric_stiffness(
     """Geometric (initial-stress) stiffness K_sigma of a stress field, shape (3N, 3N), N/m.
 
     K_sigma_ab = int grad(N_a)^T sigma grad(N_b) dV (x) I3, with sigma given at the stiffness-rule
-    points of every element.
+    points of every element: :func:`geometric_stiffness_scalar` expanded to the DOFs.
 
     Parameters
     ----------
@@ -71,6 +72,15 @@ def geometric_stiffness(
         Prestress in Pa, Voigt order (xx, yy, zz, yz, xz, xy), as from
         :func:`fe.stress.gauss_point_stresses`.
     """
+    return expand_to_dofs(geometric_stiffness_scalar(mesh, gauss_stress, pattern, progress))
+
+
+def geometric_stiffness_scalar(
+    mesh: Mesh, gauss_stress: np.ndarray, pattern: NodePattern | None = None, progress: bool = False
+) -> sp.csr_matrix:
+    """The node-pair matrix S (N, N), N/m, of K_sigma = S (x) I3 (:func:`geometric_stiffness`):
+    a third of its non-zeros, and what a product with node-interleaved vectors needs
+    (:class:`NodeScalarProduct`)."""
     pattern = pattern or node_pattern(mesh)
     rule = mesh.element.stiffness_rule
     data = np.zeros(pattern.nnz)
@@ -80,5 +90,19 @@ def geometric_stiffness(
         w = det * rule.weights
         Ke = np.einsum("eq,eqai,eqij,eqbj->eab", w, grad, S, grad, optimize=True)
         scatter_scalar(mesh.cells[el], Ke, pattern.indptr, pattern.indices, data)
-    scalar = sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=(mesh.n_nodes,) * 2)
-    return expand_to_dofs(scalar)
+    return sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=(mesh.n_nodes,) * 2)
+
+
+class NodeScalarProduct:
+    """X -> (S (x) I3) X for a node-pair matrix S (N, N) and node-interleaved X (3N,) or (3N, b):
+    one sparse product of S with X seen as (N, 3b), without forming the (3N, 3N) matrix."""
+
+    def __init__(self, scalar: sp.spmatrix) -> None:
+        self.n_nodes = scalar.shape[0]
+        self.shape = (3 * self.n_nodes, 3 * self.n_nodes)
+        self._S = block_product(sp.csr_matrix(scalar))
+
+    def __matmul__(self, X: np.ndarray) -> np.ndarray:
+        X = np.ascontiguousarray(X, dtype=float)
+        columns = X.reshape(self.n_nodes, -1)  # row a: (x, y, z) of node a for every vector
+        return np.asarray(self._S @ columns).reshape(X.shape)

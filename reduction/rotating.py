@@ -25,7 +25,8 @@ import scipy.sparse as sp
 
 from fe.assembly import Materials
 from fe.mesh import Mesh
-from fe.rotating import centrifugal_load, geometric_stiffness, gyroscopic_operator, skew, spin_softening_operator
+from fe.rotating import (NodeScalarProduct, centrifugal_load, geometric_stiffness_scalar, gyroscopic_operator,
+                         skew, spin_softening_operator)
 from fe.solvers.products import block_product
 from fe.stress import gauss_point_stresses
 
@@ -101,24 +102,25 @@ def rotating_terms(
     ``shape_shape``: the mass invariants' P of the same vectors, if already formed: G and C then
     come from it (:func:`spin_matrices`) instead of two projections over the mesh (6.8 of 13.1 s
     at 196 k DOF, 380 vectors)."""
-    X = mesh.nodes.ravel()
     T = sp.csr_matrix(T)
     Tt = T.T.tocsr()
-    gyro = gyroscopic_operator(scalar_mass, SPIN_AXIS)
-    soft = spin_softening_operator(scalar_mass, SPIN_AXIS)
     T_product, Tt_product = block_product(T), block_product(Tt)  # wrapped once for the projections
     if shape_shape is not None:
         if shape_shape.shape != (elastic.shape[1], elastic.shape[1], 3, 3):
             raise ValueError(f"shape_shape {shape_shape.shape} is not that of {elastic.shape[1]} vectors")
         G, C = spin_matrices(shape_shape)
     else:
-        G = _project(T_product, Tt_product, gyro, elastic, skew=True)
-        C = _project(T_product, Tt_product, soft, elastic)
-    L = elastic.T @ (Tt @ (soft @ X))
-    H = elastic.T @ (Tt @ (gyro @ X))
+        G = _project(T_product, Tt_product, gyroscopic_operator(scalar_mass, SPIN_AXIS), elastic, skew=True)
+        C = _project(T_product, Tt_product, spin_softening_operator(scalar_mass, SPIN_AXIS), elastic)
+    # (M_s (x) A) X for the node positions X is (M_s X) A^T by nodes: no (3N, 3N) operator for two vectors
+    e = SPIN_AXIS / np.linalg.norm(SPIN_AXIS)
+    mass_positions = np.asarray(sp.csr_matrix(scalar_mass) @ mesh.nodes)  # (N, 3)
+    L = elastic.T @ (Tt @ (mass_positions @ (np.eye(3) - np.outer(e, e))).ravel())
+    H = elastic.T @ (Tt @ (mass_positions @ skew(e).T).ravel())
     u0_q = centrifugal_displacement(mesh, scalar_mass, T, relief) if displacement is None else displacement
     sigma0, _ = gauss_point_stresses(mesh, T @ u0_q, materials)
-    K_geo = geometric_stiffness(mesh, sigma0, progress=progress)
+    # K_sigma = S (x) I3: products with its node-pair matrix S, never the expanded (3N, 3N) one
+    K_geo = NodeScalarProduct(geometric_stiffness_scalar(mesh, sigma0, progress=progress))
     Ks = _project(T_product, Tt_product, K_geo, elastic)
     return RotatingTerms(G, C, L, H, Ks, u0_q)  # projected() returns them exactly (skew-)symmetric
 

@@ -69,3 +69,20 @@ def test_geometric_stiffness_adds_string_tension(cylinder_model):
     w1 = (2 * np.pi * first(cylinder_model, tensioned, "flexure")) ** 2
     expected = (np.pi / 2.0) ** 2 * sigma0 / STEEL.rho
     assert relative(w1 - w0, expected) < 0.01
+
+
+def test_node_scalar_product_is_the_expanded_geometric_stiffness(cylinder_model):
+    """(S (x) I3) X through the node-pair matrix equals the expanded K_sigma times X, for one
+    vector and for a block, under a stress field with every component."""
+    from fe.rotating import NodeScalarProduct, geometric_stiffness_scalar
+
+    mesh = cylinder_model.mesh
+    rng = np.random.default_rng(5)
+    stress = 1e6 * rng.standard_normal((mesh.n_elements, len(mesh.element.stiffness_rule.weights), 6))
+    expanded = geometric_stiffness(mesh, stress)
+    product = NodeScalarProduct(geometric_stiffness_scalar(mesh, stress))
+    X = rng.standard_normal((mesh.n_dofs, 5))
+    scale = abs(expanded).max() * np.abs(X).max()
+    assert np.abs(product @ X - expanded @ X).max() <= 1e-12 * scale * mesh.n_nodes ** 0.5
+    assert np.abs(product @ X[:, 0] - expanded @ X[:, 0]).max() <= 1e-12 * scale * mesh.n_nodes ** 0.5
+    assert (product @ X[:, 1:3]).shape == (mesh.n_dofs, 2)
