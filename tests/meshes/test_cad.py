@@ -18,12 +18,14 @@ from wheelflex.errors import InputError
 
 @functools.cache
 def round_trip(folder: str):
+    # 8 elements per circle: 99 k nodes, the mass within 5e-4 of the exact one (12 per circle:
+    # 218 k nodes, 2.5e-4, and 2.4 times the meshing time)
     spec = with_mesh(load_preset("freight"), size=0.1)
     step = os.path.join(folder, "freight.step")
     built = build_wheelset(spec, step_file=step)
     map_path = os.path.join(folder, "freight.map.toml")
     with open(map_path, "w") as f:
-        f.write(selector_map(spec).replace("[mesh]", "[mesh]\nelements_per_circle = 12"))
+        f.write(selector_map(spec).replace("[mesh]", "[mesh]\nelements_per_circle = 8"))
     return built, mesh_cad(step, map_path)
 
 
