@@ -28,28 +28,39 @@ def add_stress_command(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--knee", type=float, metavar="N", help="cycles at the fatigue limit (default: the scenario's, else 1e7)")
     p.add_argument("--slope", type=float, metavar="K", help="S-N slope above the limit (default: the scenario's, else 10)")
     p.add_argument("--haibach", action="store_true", help="damage below the limit with slope 2k-1 (default: the scenario's, else none)")
+    p.add_argument("--partial", action="store_true",
+                   help="recover the stresses of a run that was stopped midway (RESULT.h5.partial) over the time it "
+                   "computed; the summary says the run is incomplete and how far it went")
     p.add_argument("--json", metavar="OUT", help="write the per-section summary as JSON")
     p.add_argument("--plot", metavar="PNG", help="draw the axial-stress histories and the rainflow ranges")
     p.set_defaults(run=run_stress)
 
 
-def read_run(result: str) -> dict:
-    """What the stress recovery needs from a results file: time, q, spin, speed and the modes."""
+def read_run(result: str, partial: bool = False) -> dict:
+    """What the stress recovery needs from a results file: time, q, spin, speed and the modes, and
+    whether the run reached its end (``complete``; ``stopped``: what stopped it, or None).
+
+    A run that was stopped midway is refused unless ``partial``: its samples are then those it
+    computed before it stopped (every chunk a run writes is whole, so they are consistent)."""
     import h5py
 
     try:
         with h5py.File(result, "r") as f:
             if f.attrs.get("format") != "wheelflex-result":
                 raise InputError("not a wheelflex results file", result, "format")
-            if not f.attrs.get("complete", False):
-                stopped = f.attrs.get("stopped", "")
+            complete = bool(f.attrs.get("complete", False))
+            stopped = str(f.attrs.get("stopped", "")) or None
+            if not complete and not partial:
                 why = f" (stopped by {stopped})" if stopped else ""
-                raise InputError(f"the run did not reach its end{why}; run it again to recover its stresses", result,
-                                 "complete")
+                raise InputError(f"the run did not reach its end{why}; run it again, or give --partial for the "
+                                 "stresses of the part it computed", result, "complete")
             scenario = json.loads(f.attrs["scenario"])
             if "q" not in f:
                 raise InputError("a rigid run has no elastic coordinates to recover stresses from", result, "q")
-            return {"time": f["time"][:], "q": f["q"][:], "spin": f["omega"][:, 1], "scenario": scenario}
+            if f["time"].shape[0] < 2:
+                raise InputError("the run holds fewer than two samples: no stress history to recover", result, "time")
+            return {"time": f["time"][:], "q": f["q"][:], "spin": f["omega"][:, 1], "scenario": scenario,
+                    "complete": complete, "stopped": stopped}
     except OSError as exc:
         raise InputError(f"cannot read the results ({exc})", result) from None
 
@@ -64,7 +75,7 @@ def run_stress(args: argparse.Namespace) -> int:
     overrides = {"fatigue_limit": None if args.fatigue_limit is None else args.fatigue_limit * 1e6,
                  "knee_cycles": args.knee, "slope": args.slope, "below_limit": "haibach" if args.haibach else None}
     summary = stress_of_run(args.body, args.result, args.output, args.reference,
-                            {k: v for k, v in overrides.items() if v is not None}, args.plot)
+                            {k: v for k, v in overrides.items() if v is not None}, args.plot, partial=args.partial)
     print_stress(summary)
     if args.json:
         from .io import write_json
@@ -74,16 +85,18 @@ def run_stress(args: argparse.Namespace) -> int:
 
 
 def stress_of_run(body_path: str, result: str, output: str, reference: str | None = None,
-                  curve_overrides: dict | None = None, plot: str | None = None) -> dict:
+                  curve_overrides: dict | None = None, plot: str | None = None, partial: bool = False) -> dict:
     """Recover a run's axle stresses, count and sum their damage, write STRESS.h5 (and a plot);
     returns the per-section summary (the JSON of ``wheelflex stress``). The S–N curve is the
-    run's scenario's, with the fields of ``curve_overrides`` (``SNCurve`` names) replaced."""
+    run's scenario's, with the fields of ``curve_overrides`` (``SNCurve`` names) replaced.
+    ``partial``: a run stopped midway is taken over the time it computed (:func:`read_run`);
+    the reference run must be complete either way."""
     import dataclasses
 
     from mbs.body import load_body
     from mbs.stress import SNCurve, axle_stress
 
-    run = read_run(result)
+    run = read_run(result, partial)
     fatigue = run["scenario"].get("fatigue")
     curve = dataclasses.replace(SNCurve(*fatigue) if fatigue else SNCurve(), **(curve_overrides or {}))
     body = load_body(body_path, modes=run["scenario"].get("modes"))
@@ -100,7 +113,7 @@ def stress_of_run(body_path: str, result: str, output: str, reference: str | Non
     duration = float(run["time"][-1] - run["time"][0])
     distance_km = run["scenario"]["speed"] * duration / 1e3
     summary = {"body": body_path, "result": result, "reference": reference, "duration_s": duration,
-               "distance_km": distance_km,
+               "distance_km": distance_km, "complete": run["complete"], "stopped": run["stopped"],
                "sn_curve": {"fatigue_limit_mpa": curve.fatigue_limit / 1e6, "knee_cycles": curve.knee_cycles,
                             "slope": curve.slope, "below_limit": curve.below_limit},
                "sections": section_rows(body, sections, distance_km, quasi_static)}
@@ -141,6 +154,9 @@ def print_stress(summary: dict) -> None:
     with_ratio = summary.get("reference") is not None
     print(f"stress    {len(summary['sections'])} sections over {summary['duration_s']:.4g} s "
           f"({summary['distance_km'] * 1e3:.1f} m)")
+    if not summary.get("complete", True):
+        stopped = f" (stopped by {summary['stopped']})" if summary.get("stopped") else ""
+        print(f"          an incomplete run{stopped}: the stresses and damage of the part it computed only")
     print(f"{'section':<22}{'max MPa':>10}{'min MPa':>10}{'range':>9}{'vM max':>9}{'cycles':>8}{'damage':>11}"
           + ("  increment" if with_ratio else ""))
     for row in summary["sections"]:

@@ -194,7 +194,10 @@ def test_impact_grows_with_flat_length_and_speed_table(body, rigid, tmp_path):
         print(f"  {speed:5.0f}  {peak(body, speed, 0.05) / 1e3:7.1f}  {peak(rigid, speed, 0.05) / 1e3:7.1f}")
 
 
-def test_a_stopped_run_keeps_its_samples_and_leaves_the_target_alone(body, tmp_path):
+def test_a_stopped_run_keeps_its_samples_and_leaves_the_target_alone(body, tmp_path, capsys):
+    """The samples a stopped run computed stay readable in RESULT.partial; ``wheelflex stress``
+    refuses them unless told ``--partial``, and then recovers the stresses of exactly those samples
+    and says the run is incomplete."""
     sc = scenario(tmp_path, duration=0.004)
     target = tmp_path / "run.h5"
     target.write_bytes(b"an earlier result")
@@ -207,9 +210,24 @@ def test_a_stopped_run_keeps_its_samples_and_leaves_the_target_alone(body, tmp_p
     with pytest.raises(KeyboardInterrupt):
         simulate(body, sc, target, progress=stop)
     assert target.read_bytes() == b"an earlier result"
-    with h5py.File(str(target) + ".partial") as f:
+    partial = str(target) + ".partial"
+    with h5py.File(partial) as f:
         assert not f.attrs["complete"] and f.attrs["stopped"] == "KeyboardInterrupt"
         assert f["time"].shape[0] >= 256 and np.all(np.diff(f["time"][:]) > 0)
+        times, q = f["time"][:], f["q"][:]
+    out, summary = tmp_path / "stress.h5", tmp_path / "stress.json"
+    capsys.readouterr()
+    assert main(["stress", str(wheelset_file()), partial, "-o", str(out)]) == 2
+    assert "give --partial" in capsys.readouterr().err and not out.exists()
+    assert main(["stress", str(wheelset_file()), partial, "-o", str(out), "--partial", "--json", str(summary)]) == 0
+    assert "an incomplete run (stopped by KeyboardInterrupt)" in capsys.readouterr().out
+    data = json.loads(summary.read_text())
+    assert data["complete"] is False and data["stopped"] == "KeyboardInterrupt"
+    assert data["duration_s"] == pytest.approx(times[-1] - times[0])
+    with h5py.File(out) as f:
+        assert np.array_equal(f["time"][:], times)
+        mid = f["sections/mid_span/axial"][:]
+    assert mid.shape[0] == q.shape[0] and np.ptp(mid) > 0  # the axle bends as it turns
 
 
 def test_simulate_command(tmp_path, capsys):
