@@ -54,9 +54,14 @@ class MassInvariants:
 
 
 def mass_invariants(
-    scalar_mass: sp.spmatrix, coordinates: np.ndarray, T: sp.spmatrix, elastic: np.ndarray, chunk: int = 64
+    scalar_mass: sp.spmatrix, coordinates: np.ndarray, T: sp.spmatrix, elastic: np.ndarray, chunk: int = 128
 ) -> MassInvariants:
-    """Invariants of ``elastic`` (nq, m) coupled-DOF vectors; positions ``coordinates`` (N, 3), m."""
+    """Invariants of ``elastic`` (nq, m) coupled-DOF vectors; positions ``coordinates`` (N, 3), m.
+
+    The vectors are taken ``chunk`` columns at a time: the first-order terms and the diagonal
+    block of P from each block as it is formed, each block below the diagonal from one more
+    product with T (at 374 vectors: 6 products with T by 128 columns, against 27 by 64 with the
+    first-order terms in a pass of their own: 5.0 against 7.6–8.1 s at 196 k DOF)."""
     X = np.asarray(coordinates, dtype=float)
     n_nodes = X.shape[0]
     Ms = sp.csr_matrix(scalar_mass)
@@ -67,26 +72,16 @@ def mass_invariants(
     m = elastic.shape[1]
     S = np.empty((m, 3, 3))
     ct = np.empty((3, m))
-    for start in range(0, m, chunk):
-        U = (T @ elastic[:, start:start + chunk]).reshape(n_nodes, -1)  # (N, 3c)
-        c = U.shape[1] // 3
-        S[start:start + chunk] = (MX.T @ U).reshape(3, 3, c).transpose(2, 0, 1)  # sum_a MX[a, p] U[a, r, c]
-        ct[:, start:start + chunk] = (ones @ U).reshape(3, c)
-    cr = np.stack([S[:, 1, 2] - S[:, 2, 1], S[:, 2, 0] - S[:, 0, 2], S[:, 0, 1] - S[:, 1, 0]])  # int x x phi
-    trace = np.einsum("jpp->j", S)
-    eye = np.eye(3)
-    sym = S + np.transpose(S, (0, 2, 1))
-    J1 = 2 * trace[:, None, None] * eye - sym
-    gr = -2 * (np.transpose(S, (0, 2, 1)) - trace[:, None, None] * eye)
-    quad = 0.5 * sym - trace[:, None, None] * eye
-    oe = np.column_stack([quad[:, 0, 0], quad[:, 1, 1], quad[:, 2, 2],
-                          2 * quad[:, 0, 1], 2 * quad[:, 1, 2], 2 * quad[:, 0, 2]])
     P = np.empty((m, m, 3, 3))
     starts = range(0, m, chunk)
     for a in starts:
         UA = (T @ elastic[:, a:a + chunk]).reshape(n_nodes, 3, -1)
+        U = UA.reshape(n_nodes, -1)  # (N, 3c), columns (r, j)
+        c = UA.shape[2]
+        S[a:a + chunk] = (MX.T @ U).reshape(3, 3, c).transpose(2, 0, 1)  # sum_a MX[a, p] U[a, r, c]
+        ct[:, a:a + chunk] = (ones @ U).reshape(3, c)
         # (N, 3, c): int rho N_a phi_j,r, the scalar mass acting on every (r, j) column at once
-        WA = (Ms_product @ UA.reshape(n_nodes, -1)).reshape(UA.shape)
+        WA = (Ms_product @ U).reshape(UA.shape)
         for b in starts:
             if b > a:
                 break
@@ -97,6 +92,15 @@ def mass_invariants(
             P[b:b + chunk, a:a + chunk] = block
             # P[j, i, r, p] = P[i, j, p, r]: the lower blocks by symmetry, without a second product
             P[a:a + chunk, b:b + chunk] = np.transpose(block, (1, 0, 3, 2))
+    cr = np.stack([S[:, 1, 2] - S[:, 2, 1], S[:, 2, 0] - S[:, 0, 2], S[:, 0, 1] - S[:, 1, 0]])  # int x x phi
+    trace = np.einsum("jpp->j", S)
+    eye = np.eye(3)
+    sym = S + np.transpose(S, (0, 2, 1))
+    J1 = 2 * trace[:, None, None] * eye - sym
+    gr = -2 * (np.transpose(S, (0, 2, 1)) - trace[:, None, None] * eye)
+    quad = 0.5 * sym - trace[:, None, None] * eye
+    oe = np.column_stack([quad[:, 0, 0], quad[:, 1, 1], quad[:, 2, 2],
+                          2 * quad[:, 0, 1], 2 * quad[:, 1, 2], 2 * quad[:, 0, 2]])
     ge = 2 * np.stack([P[:, :, 1, 2] - P[:, :, 2, 1], P[:, :, 2, 0] - P[:, :, 0, 2],
                        P[:, :, 0, 1] - P[:, :, 1, 0]], axis=2)
     return MassInvariants(ct, cr, S, J1, gr, ge, oe, P)
