@@ -12,8 +12,8 @@ With the elastic basis Phi (mass-normalised, full DOFs u = Phi q) and X the refe
 
 Everything is computed on the coupled DOFs (u = T q of :mod:`reduction.interfaces`) a block of
 vectors at a time, so the full-DOF mode shapes are never formed. G and C are sums over the
-shape-shape integrals P of the mass invariants (:func:`spin_matrices`) where those are at hand:
-the same numbers without two more products over the mesh.
+shape-shape integrals P of the mass invariants (:func:`spin_matrices`): the same numbers without
+two more products over the mesh.
 """
 
 from __future__ import annotations
@@ -25,13 +25,13 @@ import scipy.sparse as sp
 
 from fe.assembly import Materials
 from fe.mesh import Mesh
-from fe.rotating import (NodeScalarProduct, centrifugal_load, geometric_stiffness_scalar, gyroscopic_operator,
-                         skew, spin_softening_operator)
+from fe.rotating import NodeScalarProduct, centrifugal_load, geometric_stiffness_scalar, skew
 from fe.solvers.products import block_product
 from fe.stress import gauss_point_stresses
 
 from .basis import projected
 from .inertia_relief import InertiaRelief
+from .invariants import mass_invariants
 
 SPIN_AXIS = np.array([0.0, 1.0, 0.0])
 
@@ -99,24 +99,20 @@ def rotating_terms(
 
     ``displacement``: :func:`centrifugal_displacement`, if already solved (then ``relief`` is not
     needed, and its factor can be freed before K_sigma is assembled and projected).
-    ``shape_shape``: the mass invariants' P of the same vectors, if already formed: G and C then
-    come from it (:func:`spin_matrices`) instead of two projections over the mesh (6.8 of 13.1 s
-    at 196 k DOF, 380 vectors)."""
+    ``shape_shape``: the mass invariants' P of the same vectors, if already formed (else formed
+    here). G and C are sums over it (:func:`spin_matrices`), not two more projections over the
+    mesh (6.8 of 13.1 s at 196 k DOF, 380 vectors)."""
     T = sp.csr_matrix(T)
     Tt = T.T.tocsr()
     T_product, Tt_product = block_product(T), block_product(Tt)  # wrapped once for the projections
-    if shape_shape is not None:
-        if shape_shape.shape != (elastic.shape[1], elastic.shape[1], 3, 3):
-            raise ValueError(f"shape_shape {shape_shape.shape} is not that of {elastic.shape[1]} vectors")
-        G, C = spin_matrices(shape_shape)
-    else:
-        G = _project(T_product, Tt_product, gyroscopic_operator(scalar_mass, SPIN_AXIS), elastic, skew=True)
-        C = _project(T_product, Tt_product, spin_softening_operator(scalar_mass, SPIN_AXIS), elastic)
-    # (M_s (x) A) X for the node positions X is (M_s X) A^T by nodes: no (3N, 3N) operator for two vectors
-    e = SPIN_AXIS / np.linalg.norm(SPIN_AXIS)
-    mass_positions = np.asarray(sp.csr_matrix(scalar_mass) @ mesh.nodes)  # (N, 3)
-    L = elastic.T @ (Tt @ (mass_positions @ (np.eye(3) - np.outer(e, e))).ravel())
-    H = elastic.T @ (Tt @ (mass_positions @ skew(e).T).ravel())
+    if shape_shape is None:
+        shape_shape = mass_invariants(scalar_mass, mesh.nodes, T, elastic).shape_shape
+    if shape_shape.shape != (elastic.shape[1], elastic.shape[1], 3, 3):
+        raise ValueError(f"shape_shape {shape_shape.shape} is not that of {elastic.shape[1]} vectors")
+    G, C = spin_matrices(shape_shape)
+    # L is the centrifugal load of a unit spin; H = (M_s (x) e~) X is (M_s X) e~^T by nodes, no (3N, 3N) operator
+    L = elastic.T @ (Tt @ centrifugal_load(scalar_mass, mesh.nodes, 1.0, SPIN_AXIS))
+    H = elastic.T @ (Tt @ (np.asarray(sp.csr_matrix(scalar_mass) @ mesh.nodes) @ skew(SPIN_AXIS).T).ravel())
     u0_q = centrifugal_displacement(mesh, scalar_mass, T, relief) if displacement is None else displacement
     sigma0, _ = gauss_point_stresses(mesh, T @ u0_q, materials)
     # K_sigma = S (x) I3: products with its node-pair matrix S, never the expanded (3N, 3N) one
