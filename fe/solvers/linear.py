@@ -81,20 +81,26 @@ def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
     return out
 
 
-#: PARDISO's solve in CNR mode gave the same bits with 1 and 2 threads for 1 and for 8 or more
-#: right-hand sides, but differed in the last digit (3e-15) for 2 to 7 (MKL 2026.2, 375 k DOF):
-#: such blocks are padded with zero columns to this width
-REPRODUCIBLE_MIN_RHS = 8
+#: PARDISO's solve in CNR mode gives the same bits with 1 and 2 threads for one right-hand side and
+#: for blocks whose width is a multiple of this; other widths differed in the last digit: 2 to 7 on
+#: an Intel Xeon (MKL 2026.2, 375 k DOF, 3e-15), and on an AMD EPYC (MKL 2026.2.1 and 2.2, double
+#: and single precision) every width but 1, 3 and 8m − 1, 8m up to 64 tried. Such blocks are padded
+#: with zero columns to the next multiple. The padding is cheap here: at 196 k DOF on the EPYC, 16
+#: columns solved in 0.78-0.92 s against 1.01-1.28 s for 12 (double), 0.58-0.82 against 0.47-0.67
+#: (single).
+REPRODUCIBLE_RHS_MULTIPLE = 8
 
 
-def _fortran_copy(b: np.ndarray, dtype: type, chunk: int = 8192) -> np.ndarray:
-    """b (n,) or (n, k) as a Fortran array of ``dtype``; a C-ordered block is transposed by row
-    chunks that stay in cache (0.06 s against 0.17 s for numpy's own copy of 1.1 M x 12)."""
-    if b.ndim == 1 or b.flags.f_contiguous:
+def _fortran_copy(b: np.ndarray, dtype: type, width: int | None = None, chunk: int = 8192) -> np.ndarray:
+    """b (n,) or (n, k) as a Fortran array of ``dtype``, with zero columns after b's up to
+    ``width`` (≥ k) when given; a C-ordered block is transposed by row chunks that stay in cache
+    (0.06 s against 0.17 s for numpy's own copy of 1.1 M x 12)."""
+    if b.ndim == 1 or (width in (None, b.shape[1]) and b.flags.f_contiguous):
         return np.asfortranarray(b, dtype=dtype)
-    out = np.empty((b.shape[1], b.shape[0]), dtype=dtype)
+    width = b.shape[1] if width is None else width
+    out = np.zeros((width, b.shape[0]), dtype=dtype)
     for s in range(0, b.shape[0], chunk):
-        out[:, s:s + chunk] = b[s:s + chunk].T
+        out[:b.shape[1], s:s + chunk] = b[s:s + chunk].T
     return out.T
 
 
@@ -155,8 +161,8 @@ class PardisoFactorization:
         """Memory PARDISO holds for the numerical factor, bytes."""
         return 1024 * int(self._iparm[16])
 
-    def _call(self, phase: int, b: np.ndarray) -> np.ndarray:
-        b = _fortran_copy(b, self._dtype)
+    def _call(self, phase: int, b: np.ndarray, width: int | None = None) -> np.ndarray:
+        b = _fortran_copy(b, self._dtype, width)
         x = np.zeros_like(b)
         nrhs = 1 if b.ndim == 1 else b.shape[1]
         err = ctypes.c_int32(0)
@@ -185,11 +191,10 @@ class PardisoFactorization:
         # that stores its basis in single precision); anything else in float64
         out = np.float32 if self.precision == "single" and b.dtype == np.float32 else np.float64
         nrhs = 1 if b.ndim == 1 else b.shape[1]
-        if 1 < nrhs < REPRODUCIBLE_MIN_RHS:
-            # zero columns are free next to the factor's memory traffic, and make the bits the same
-            padded = np.zeros((self.n, REPRODUCIBLE_MIN_RHS), dtype=b.dtype)
-            padded[:, :nrhs] = b
-            return np.ascontiguousarray(self._call(33, padded)[:, :nrhs], dtype=out)
+        if nrhs > 1 and nrhs % REPRODUCIBLE_RHS_MULTIPLE:
+            # zero columns cost little next to the factor's memory traffic, and make the bits the same
+            width = -(-nrhs // REPRODUCIBLE_RHS_MULTIPLE) * REPRODUCIBLE_RHS_MULTIPLE
+            return np.ascontiguousarray(self._call(33, b, width)[:, :nrhs], dtype=out)
         return np.ascontiguousarray(self._call(33, b), dtype=out)
 
     def free(self) -> None:

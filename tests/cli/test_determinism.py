@@ -55,7 +55,7 @@ def test_reduction_is_bit_identical_over_runs_and_threads(tmp_path):
 @pytest.mark.slow
 def test_wheelset_reduction_is_bit_identical_with_one_or_two_threads(tmp_path):
     """A body of revolution (degenerate mode pairs) at 102 k DOF: the last digits of threaded
-    OpenBLAS sums and of PARDISO's solves of 2-7 right-hand sides once rotated the pairs and
+    OpenBLAS sums and of PARDISO's solves of some block widths once rotated the pairs and
     changed 29 of 56 datasets; see wheelflex.threads."""
     from meshes.spec import SPEC_DIR
 
@@ -73,7 +73,9 @@ def test_wheelset_reduction_is_bit_identical_with_one_or_two_threads(tmp_path):
 
 
 def test_pardiso_solves_are_the_same_bits_with_one_or_two_threads():
-    """Blocks of 1 to 9 right-hand sides (2-7 are padded, see REPRODUCIBLE_MIN_RHS)."""
+    """Blocks of 1 to 17 right-hand sides, double and single precision (widths that are not a
+    multiple of 8 are padded, see REPRODUCIBLE_RHS_MULTIPLE; unpadded, an AMD EPYC differed at 2,
+    4-7, 9-14 and 17)."""
     pytest.importorskip("pypardiso")
     from threadpoolctl import threadpool_limits
 
@@ -84,15 +86,17 @@ def test_pardiso_solves_are_the_same_bits_with_one_or_two_threads():
 
     fem = assemble(elevate_order(read_mesh(BAR)), STEEL)
     A = (fem.K + 1e3 * fem.M).tocsr()
-    B = np.random.default_rng(3).standard_normal((A.shape[0], 9))
-    results = {}
-    for threads in (1, 2):
-        with threadpool_limits(threads, user_api="blas"):  # MKL's threads, which PARDISO uses
-            factor = PardisoFactorization(A)
-            results[threads] = [factor.solve(B[:, :k]) for k in range(1, 10)]
-            factor.free()
-    differ = [k + 1 for k, (a, b) in enumerate(zip(results[1], results[2])) if a.tobytes() != b.tobytes()]
-    assert not differ, f"PARDISO solves of {differ} right-hand sides differ between 1 and 2 threads"
+    B = np.random.default_rng(3).standard_normal((A.shape[0], 17))
+    PardisoFactorization(A).free()  # load MKL first: threadpoolctl limits only what is loaded
+    for precision, dtype in (("double", np.float64), ("single", np.float32)):
+        results = {}
+        for threads in (1, 2):
+            with threadpool_limits(threads, user_api="blas"):  # MKL's threads, which PARDISO uses
+                factor = PardisoFactorization(A, precision=precision)
+                results[threads] = [factor.solve(B[:, :k].astype(dtype)) for k in range(1, 18)]
+                factor.free()
+        differ = [k + 1 for k, (a, b) in enumerate(zip(results[1], results[2])) if a.tobytes() != b.tobytes()]
+        assert not differ, f"{precision} PARDISO solves of {differ} right-hand sides differ between 1 and 2 threads"
 
 
 def test_openblas_is_held_to_one_thread_in_the_solvers_and_commands(monkeypatch):
