@@ -324,8 +324,9 @@ def reduce_model(
                              if options.frequency_response == "auto" else float(options.frequency_response))
                     Phi[:, 6 + shapes.shape[1]:] = frequency_response_modes(relief, F, shift)
                 del F, shapes
-            basis = orthogonalise(Phi, model.K, model.M, "modal-residual-flexibility", expected_rigid=6,
-                                  retained_hz=fe_modes.frequencies_hz[keep], overwrite=True)
+            with step(f"orthogonalising {Phi.shape[1]} vectors (reduced eigenproblem)", progress):
+                basis = orthogonalise(Phi, model.K, model.M, "modal-residual-flexibility", expected_rigid=6,
+                                      retained_hz=fe_modes.frequencies_hz[keep], overwrite=True)
             del Phi
             f_valid = float(basis.retained_hz[-1]) * (1 + 1e-9)
         else:
@@ -361,9 +362,10 @@ def reduce_model(
                                               progress=progress, method=options.eigen_method, flexibility=relief)
             n_check = (int(np.sum(fe_modes.frequencies_hz <= f_valid)) if options.check_modes is None
                        else options.check_modes)
-            fe_labels = points.labels(fe_modes.shapes[:, :n_check], fe_modes.frequencies_hz[:n_check])
-            check = frequency_check(fe_modes.frequencies_hz[:n_check], fe_modes.shapes[:, :n_check], basis, model.M,
-                                    options.threshold_pct, fe_labels)
+            with step(f"frequency check of {n_check} full-model modes (MAC pairing, labels)", progress):
+                fe_labels = points.labels(fe_modes.shapes[:, :n_check], fe_modes.frequencies_hz[:n_check])
+                check = frequency_check(fe_modes.frequencies_hz[:n_check], fe_modes.shapes[:, :n_check], basis,
+                                        model.M, options.threshold_pct, fe_labels)
         with step("static checks", progress):
             static = _static_checks(basis, relief, model, mesh, rings)
         u_centrifugal = None
