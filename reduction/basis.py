@@ -15,6 +15,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from fe.solvers.dense import tall_rmul_inplace
 from fe.solvers.eigen import RIGID_TOLERANCE, rigid_threshold
 from fe.solvers.products import projected
 from wheelflex.errors import SolverError
@@ -64,13 +65,9 @@ class ReducedBasis:
         return int(self.vectors.shape[1])
 
 
-def _right_multiply_in_place(X: np.ndarray, G: np.ndarray, rows: int = 65536) -> np.ndarray:
-    """X[:, :k] = X @ G (G of shape (m, k), k <= m), row block by row block, without a second (n, m) array."""
-    k = G.shape[1]
-    for start in range(0, X.shape[0], rows):
-        block = X[start:start + rows]
-        block[:, :k] = block @ G
-    return X[:, :k]
+def _right_multiply_in_place(X: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """X[:, :k] = X @ G (G of shape (m, k), k <= m), row chunk by row chunk, without a second (n, m) array."""
+    return tall_rmul_inplace(X, G)
 
 
 def canonical_signs(X: np.ndarray, rows: int = 65536) -> np.ndarray:

@@ -23,7 +23,7 @@ import scipy.sparse as sp
 
 from wheelflex.errors import SolverError
 
-from .dense import tall_matmul, tall_rmul_inplace, tall_subtract
+from .dense import over_chunks, tall_gram, tall_matmul, tall_rmul_inplace, tall_subtract
 from .products import block_product
 
 
@@ -47,7 +47,7 @@ def m_orthonormalise_gram(X: np.ndarray, MX: np.ndarray, overwrite: bool = False
     live = d > 1e-14 * max(d.max(initial=0.0), np.finfo(float).tiny)
     if not live.all():  # (a copy of the block only where a column is dropped)
         X, MX, d = X[:, live], MX[:, live], d[live]
-    G = (X.T @ MX) / np.outer(d, d)
+    G = tall_gram(X, MX) / np.outer(d, d)
     w, V = np.linalg.eigh(0.5 * (G + G.T))
     keep = w > 1e-13 * w.max(initial=0.0)
     W = (V[:, keep] / np.sqrt(w[keep])) / d[:, None]
@@ -60,7 +60,7 @@ def m_orthonormalise_gram(X: np.ndarray, MX: np.ndarray, overwrite: bool = False
         # Ritz vectors): one pass leaves Q^T M Q - I near eps * w.max / w.min, ~1e-14, and a second
         # would cost two more passes over both blocks (2.4 s at 1.1 M DOF, 70 vectors)
         return Q, MQ
-    G = Q.T @ MQ
+    G = tall_gram(Q, MQ)
     L = np.linalg.cholesky(0.5 * (G + G.T))
     L_inv_T = sla.solve_triangular(L, np.eye(L.shape[0]), lower=True).T
     return tall_rmul_inplace(Q, L_inv_T), tall_rmul_inplace(MQ, L_inv_T)
@@ -96,10 +96,12 @@ def m_orthonormalise(
         rank_tol = 1e-6 if dtype == np.float32 else 1e-12
     size = max(chunk, 2 * b)
     bounds = [(s, min(s + size, n)) for s in range(0, n, size)]
-    local = []  # per chunk: its orthonormal factor, triangle and q^T (M X) piece
-    for s, e in bounds:
+
+    def factor(s: int, e: int) -> tuple:
         q, r = np.linalg.qr(X[s:e])
-        local.append((q, r, q.T @ MX[s:e]))
+        return q, r, q.T @ MX[s:e]
+
+    local = over_chunks(n, factor, size)  # per chunk: its orthonormal factor, triangle and q^T (M X) piece
     if len(local) == 1:
         Q2 = np.eye(local[0][1].shape[0])
         Re = local[0][1]
@@ -116,10 +118,14 @@ def m_orthonormalise(
     L_inv_T = sla.solve_triangular(L, np.eye(L.shape[0]), lower=True).T
     to_basis = Ur @ L_inv_T  # Q = Q_e (U_r L^-T)
     Q = np.empty((n, s.size), dtype=dtype)
-    for i, ((lo, hi), o) in enumerate(zip(bounds, offsets[:-1])):
+
+    def assemble(i: int) -> None:
+        (lo, hi), o = bounds[i], offsets[i]
         q, r, _ = local[i]
         Q[lo:hi] = q @ (Q2[o:o + r.shape[0]] @ to_basis).astype(dtype)
         local[i] = None  # each chunk's factor is freed once used
+
+    over_chunks(len(bounds), lambda a, b: [assemble(i) for i in range(a, b)], 1)
     MQ = tall_matmul(MX, (to_mass @ L_inv_T).astype(dtype))
     return Q, MQ, L.T @ (s[:, None] * Vt)
 
@@ -228,14 +234,14 @@ def block_lanczos(
         MW = M @ W
         local = slice(k - MQ.shape[1] - MQ_previous.shape[1], k)
         coeff = np.zeros((k, W.shape[1]))
-        coeff[local] = V[:, local].T @ MW
+        coeff[local] = tall_gram(V[:, local], MW)
         tall_subtract(W, V[:, local], coeff[local])
         split = local.start + MQ_previous.shape[1]
         tall_subtract(MW, MQ_previous, coeff[local.start:split])  # (no stacked copy of the two)
         tall_subtract(MW, MQ, coeff[split:k])
         for _ in range(2):
             before = np.sqrt(np.abs(np.einsum("ij,ij->j", W, MW)))
-            c = V[:, :k].T @ MW
+            c = tall_gram(V[:, :k], MW)
             tall_subtract(W, V[:, :k], c)
             coeff += c
             MW = M @ W

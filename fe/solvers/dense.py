@@ -1,12 +1,25 @@
-"""Products of a tall block with a small matrix, by row chunks.
+"""Products of a tall block with a small matrix, by row chunks, the chunks shared among threads.
 
 OpenBLAS multiplies a 1.1 M x 70 block by a 70 x 70 matrix in 1.1-1.3 s here, but the same
 product taken over row chunks of 32 k rows (each fits in cache) in 0.28 s; eigen solves and
 reductions do this dozens of times per run, so the chunked forms below are used for every
-tall-times-small product (``Y = A @ B`` and the in-place update ``Y -= A @ B``).
+tall-times-small product (``Y = A @ B``, the in-place updates ``Y -= A @ B`` and ``A <- A @ B``)
+and for the Gram products ``X^T Y`` of tall blocks.
+
+The chunks are spread over a pool of threads (numpy releases the GIL inside BLAS), while
+OpenBLAS itself is held to one thread where the bits must not depend on the thread count
+(:mod:`wheelflex.threads`): so the solvers' dense work uses both cores instead of one. The bits
+still do not depend on the number of threads: the chunks are fixed by their row count, each row
+chunk of a product is computed whole by one thread, and a Gram product adds its chunks'
+partial products in chunk order whatever thread made them.
 """
 
 from __future__ import annotations
+
+import functools
+import os
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable
 
 import numpy as np
 
@@ -14,13 +27,37 @@ import numpy as np
 CHUNK_ROWS = 32768
 
 
+def worker_threads() -> int:
+    """Threads for the chunks: NUMBA_NUM_THREADS, else OMP_NUM_THREADS, else the CPU count (the
+    variables that already bound the process's other threaded loops)."""
+    for name in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS"):
+        value = os.environ.get(name, "")
+        if value.isdigit() and int(value) > 0:
+            return int(value)
+    return os.cpu_count() or 1
+
+
+@functools.cache
+def _pool(workers: int) -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="wheelflex-dense")
+
+
+def over_chunks(n: int, work: Callable[[int, int], object], rows: int = CHUNK_ROWS) -> list:
+    """[work(start, stop) for each chunk of ``rows`` of n rows], in chunk order, on the pool;
+    ``work`` must touch only its own rows of any output."""
+    spans = [(s, min(s + rows, n)) for s in range(0, n, rows)]
+    workers = worker_threads()
+    if workers == 1 or len(spans) == 1:
+        return [work(a, b) for a, b in spans]
+    return list(_pool(workers).map(lambda span: work(*span), spans))
+
+
 def tall_matmul(A: np.ndarray, B: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """A @ B for A (n, k) tall and B (k, m) small; written into ``out`` (n, m) if given."""
     n = A.shape[0]
     if out is None:
         out = np.empty((n, B.shape[1]), dtype=np.result_type(A, B))
-    for s in range(0, n, CHUNK_ROWS):
-        np.matmul(A[s:s + CHUNK_ROWS], B, out=out[s:s + CHUNK_ROWS])
+    over_chunks(n, lambda a, b: np.matmul(A[a:b], B, out=out[a:b]))
     return out
 
 
@@ -29,12 +66,33 @@ def tall_subtract(Y: np.ndarray, A: np.ndarray, B: np.ndarray) -> None:
     if A.shape[1] == 0:
         return
     B = B.astype(Y.dtype, copy=False)  # a float32 Y stays a float32 product (the small matrix is cast)
-    for s in range(0, Y.shape[0], CHUNK_ROWS):
-        Y[s:s + CHUNK_ROWS] -= A[s:s + CHUNK_ROWS] @ B
+
+    def chunk(a: int, b: int) -> None:
+        Y[a:b] -= A[a:b] @ B
+
+    over_chunks(Y.shape[0], chunk)
 
 
 def tall_rmul_inplace(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """A <- A @ B in place for A (n, k) tall and B (k, k) small: each row chunk depends only on itself."""
-    for s in range(0, A.shape[0], CHUNK_ROWS):
-        A[s:s + CHUNK_ROWS] = A[s:s + CHUNK_ROWS] @ B
-    return A
+    """A[:, :m] <- A @ B in place for A (n, k) tall and B (k, m) small (m ≤ k), each row chunk
+    depending only on itself; returns that view of A."""
+    m = B.shape[1]
+
+    def chunk(a: int, b: int) -> None:
+        A[a:b, :m] = A[a:b] @ B
+
+    over_chunks(A.shape[0], chunk)
+    return A[:, :m]
+
+
+def tall_gram(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """X^T Y for X (n, p) and Y (n, q) tall: the row chunks' partial products, added in chunk order."""
+    if X.shape[0] != Y.shape[0]:
+        raise ValueError(f"tall_gram: {X.shape[0]} rows against {Y.shape[0]}")
+    parts = over_chunks(X.shape[0], lambda a, b: X[a:b].T @ Y[a:b])
+    if not parts:
+        return np.zeros((X.shape[1], Y.shape[1]), dtype=np.result_type(X, Y))
+    total = parts[0].copy()
+    for part in parts[1:]:
+        total += part
+    return total

@@ -16,6 +16,8 @@ import functools
 import numpy as np
 import scipy.sparse as sp
 
+from .dense import tall_gram
+
 _SPARSE_OPERATION_NON_TRANSPOSE = 10
 _SPARSE_MATRIX_TYPE_GENERAL = 20
 _SPARSE_LAYOUT_ROW_MAJOR = 101
@@ -134,6 +136,6 @@ def projected(A, Q: np.ndarray, chunk: int = 128, skew: bool = False) -> np.ndar
     for start in range(0, m, chunk):
         stop = min(start + chunk, m)
         AQ = A @ Q[:, start:stop]
-        out[:stop, start:stop] = Q[:, :stop].T @ AQ
+        out[:stop, start:stop] = tall_gram(Q[:, :stop], AQ)
         out[start:stop, :start] = sign * out[:start, start:stop].T
     return 0.5 * (out + sign * out.T)

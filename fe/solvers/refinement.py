@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from wheelflex.errors import SolverError
 
 from .block_lanczos import m_orthonormalise_gram
-from .dense import tall_matmul, tall_subtract
+from .dense import tall_gram, tall_matmul, tall_subtract
 from .products import block_product, projected
 
 
@@ -33,7 +33,7 @@ def _project_out(T: np.ndarray, bases: list[tuple[np.ndarray, np.ndarray]]) -> N
     for _ in range(2):
         for B, MB in bases:
             if B.shape[1]:
-                tall_subtract(T, B, MB.T @ T)
+                tall_subtract(T, B, tall_gram(MB, T))
 
 
 def _combine(A: np.ndarray, B: np.ndarray, YA: np.ndarray, YB: np.ndarray) -> np.ndarray:
@@ -105,10 +105,10 @@ def rayleigh_ritz_refinement(
     # needs a new basis): rotating three tall blocks after every projection cost as much as
     # the products themselves and held three more blocks in memory.
     MB = M @ B
-    if np.abs(B.T @ MB - np.eye(m)).max() > 1e-10:  # double-precision Lanczos Ritz vectors already are
+    if np.abs(tall_gram(B, MB) - np.eye(m)).max() > 1e-10:  # double-precision Lanczos Ritz vectors already are
         B, MB = m_orthonormalise_gram(B, MB, overwrite=True)
     KB = K @ B
-    BKB = B.T @ KB
+    BKB = tall_gram(B, KB)
     theta, Y = np.linalg.eigh(0.5 * (BKB + BKB.T))
     n_solves = 0
     change = np.inf
@@ -125,7 +125,7 @@ def rayleigh_ritz_refinement(
         # the pencil on the M-orthonormal basis [X, T]: X^T K X = diag(theta), X^T K T = Y^T (K B)^T T.
         # Neither M T nor K T is kept: only a further step (rare) needs them, and it forms K and M
         # times its new basis instead; at the peak this holds B, K B, M B and T (four tall blocks).
-        XKT = Y.T @ (KB.T @ T)
+        XKT = Y.T @ tall_gram(KB, T)
         H = np.block([[np.diag(theta), XKT], [XKT.T, projected(K, T, chunk=24)]])  # K T by 24 columns
         new_theta, Z = np.linalg.eigh(H)
         new_theta, Z = new_theta[:m], Z[:, :m]
