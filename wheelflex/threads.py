@@ -9,7 +9,9 @@ pair: a wheelset's body file then differed in 29 of its 56 datasets between one 
 
 Inside :func:`reproducible_dense_algebra` OpenBLAS runs on one thread. The threads that matter
 for speed stay: MKL PARDISO (reproducible in its CNR mode, see ``fe.solvers.linear``), MKL's
-sparse products and the numba kernels, whose parallel loops give each thread whole rows. What
+sparse products, the numba kernels, whose parallel loops give each thread whole rows, and the
+tall-block products of ``fe.solvers.dense``, whose fixed row chunks are shared among threads (a
+Gram product adds the chunks' parts in chunk order). What
 the hold costs, measured on this 2-core machine: the 375 k-DOF `standard` wheelset reduction took
 2 min 46 s with OpenBLAS on one thread against 2 min 47 s on two; 60 free-free modes at 1.1 M DOF
 (``bench/bench_eigen.py``, contender ``block-threaded-blas``, two runs of the pair) 284.7 s
