@@ -77,11 +77,25 @@ def peak_gib():
 """
 
 
+def _cpu_model() -> str | None:
+    """/proc/cpuinfo's model name: MKL's PARDISO ran 1.9x slower on an AMD EPYC than on the Intel
+    Xeon this machine had before, so figures are only comparable on the same model."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
+
+
 def environment() -> dict:
     info = {
         "python": platform.python_version(),
         "machine": platform.machine(),
         "cpus": os.cpu_count(),
+        "cpu_model": _cpu_model(),
         "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
         "OPENBLAS_L2_SIZE": os.environ.get("OPENBLAS_L2_SIZE"),
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
