@@ -83,8 +83,9 @@ def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
 
 #: PARDISO's solve in CNR mode gives the same bits with 1 and 2 threads for one right-hand side and
 #: for blocks whose width is a multiple of this; other widths differed in the last digit: 2 to 7 on
-#: an Intel Xeon (MKL 2026.2, 375 k DOF, 3e-15), and on an AMD EPYC (MKL 2026.2.1 and 2.2, double
-#: and single precision) every width but 1, 3 and 8m − 1, 8m up to 64 tried. Such blocks are padded
+#: an Intel Xeon (MKL 2026.2, 375 k DOF, 3e-15), and on an AMD EPYC (MKL 2026.2.1 and 2.2, widths
+#: 1 to 64 tried) every width but 1, 3, 8 and 8m − 1, 8m in double precision, and about half of
+#: the others in single, the multiples of 8 never (9e-19 at 1.7 k DOF). Such blocks are padded
 #: with zero columns to the next multiple. The padding is cheap here: at 196 k DOF on the EPYC, 16
 #: columns solved in 0.78-0.92 s against 1.01-1.28 s for 12 (double), 0.58-0.82 against 0.47-0.67
 #: (single).
