@@ -44,7 +44,8 @@ def _pool(workers: int) -> ThreadPoolExecutor:
 
 def over_chunks(n: int, work: Callable[[int, int], object], rows: int = CHUNK_ROWS) -> list:
     """[work(start, stop) for each chunk of ``rows`` of n rows], in chunk order, on the pool;
-    ``work`` must touch only its own rows of any output."""
+    ``work`` must touch only its own rows of any output, and must not call this function itself
+    (a task waiting for tasks queued behind it on the same pool would wait forever)."""
     spans = [(s, min(s + rows, n)) for s in range(0, n, rows)]
     workers = worker_threads()
     if workers == 1 or len(spans) == 1:
