@@ -38,7 +38,9 @@ def worker_threads() -> int:
 
 
 @functools.cache
-def _pool(workers: int) -> ThreadPoolExecutor:
+def _pool(workers: int, pid: int) -> ThreadPoolExecutor:
+    """One pool per process (``pid``): a forked child has the parent's pool object but none of its
+    threads, so it makes its own."""
     return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="wheelflex-dense")
 
 
@@ -50,7 +52,7 @@ def over_chunks(n: int, work: Callable[[int, int], object], rows: int = CHUNK_RO
     workers = worker_threads()
     if workers == 1 or len(spans) == 1:
         return [work(a, b) for a, b in spans]
-    return list(_pool(workers).map(lambda span: work(*span), spans))
+    return list(_pool(workers, os.getpid()).map(lambda span: work(*span), spans))
 
 
 def tall_matmul(A: np.ndarray, B: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:

@@ -45,3 +45,31 @@ def test_gram_of_a_fortran_view_and_of_no_rows():
     assert dense.tall_gram(np.zeros((0, 4)), np.zeros((0, 2))).shape == (4, 2)
     with pytest.raises(ValueError, match="rows"):
         dense.tall_gram(V, W[:-1])
+
+
+def test_a_forked_child_makes_its_own_threads(monkeypatch):
+    """A child forked after the pool exists inherits the pool object but not its threads: with the
+    parent's pool its chunks would wait forever (they did, before the pool was made per process)."""
+    import os
+    import signal
+    import time
+
+    monkeypatch.setenv("NUMBA_NUM_THREADS", "2")
+    X = np.random.default_rng(9).standard_normal((ROWS, 4))
+    expected = dense.tall_gram(X, X)  # the parent's pool now exists, with its threads
+    pid = os.fork()
+    if pid == 0:  # the child: exit 0 only if its own product arrives and agrees
+        try:
+            os._exit(0 if dense.tall_gram(X, X).tobytes() == expected.tobytes() else 1)
+        finally:
+            os._exit(2)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
+            return
+        time.sleep(0.05)
+    os.kill(pid, signal.SIGKILL)
+    os.waitpid(pid, 0)
+    pytest.fail("the forked child's product never finished")
