@@ -65,11 +65,6 @@ class ReducedBasis:
         return int(self.vectors.shape[1])
 
 
-def _right_multiply_in_place(X: np.ndarray, G: np.ndarray) -> np.ndarray:
-    """X[:, :k] = X @ G (G of shape (m, k), k <= m), row chunk by row chunk, without a second (n, m) array."""
-    return tall_rmul_inplace(X, G)
-
-
 def canonical_signs(X: np.ndarray, rows: int = 65536) -> np.ndarray:
     """Flip columns of X in place so that each column's largest-magnitude entry is positive (the
     first such entry on a tie), the rule the body file documents; row blocks keep the memory to
@@ -120,12 +115,12 @@ def orthogonalise(
     g_vals, g_vecs = np.linalg.eigh(0.5 * (gram_n + gram_n.T))
     keep = g_vals > dependence_tolerance * g_vals.max()
     # an M-orthonormal basis of the span first (well conditioned), then the reduced eigenproblem
-    Q = _right_multiply_in_place(Phi, scale[:, None] * (g_vecs[:, keep] / np.sqrt(g_vals[keep])))
+    Q = tall_rmul_inplace(Phi, scale[:, None] * (g_vecs[:, keep] / np.sqrt(g_vals[keep])))
     # Q^T M Q is I only to eps * cond(gram_n) (1.1e-10 to 1.3e-10 on the test cylinder with RBE2
     # and RBE3 attachment modes); solving the reduced problem against the Q^T M Q it really has
     # makes the vectors M-orthonormal to rounding (1e-15 to 3e-15 there) for one more product with M
     vals, vecs = sla.eigh(projected(K, Q), projected(M, Q))
-    vectors = _right_multiply_in_place(Q, vecs)
+    vectors = tall_rmul_inplace(Q, vecs)  # X[:, :k] = X @ G in place, no second (n, m) array
     # the same rigid-mode threshold as the full-model eigen solves (a fraction of K/M's scale)
     rigid = np.abs(vals) < rigid_threshold(K, M, RIGID_TOLERANCE)
     n_rigid = int(rigid.sum())

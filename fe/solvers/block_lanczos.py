@@ -95,7 +95,6 @@ def m_orthonormalise(
     if rank_tol is None:
         rank_tol = 1e-6 if dtype == np.float32 else 1e-12
     size = max(chunk, 2 * b)
-    bounds = [(s, min(s + size, n)) for s in range(0, n, size)]
 
     def factor(s: int, e: int) -> tuple:
         q, r = np.linalg.qr(X[s:e])
@@ -119,13 +118,13 @@ def m_orthonormalise(
     to_basis = Ur @ L_inv_T  # Q = Q_e (U_r L^-T)
     Q = np.empty((n, s.size), dtype=dtype)
 
-    def assemble(i: int) -> None:
-        (lo, hi), o = bounds[i], offsets[i]
+    def assemble(lo: int, hi: int) -> None:
+        i = lo // size  # the same chunks as the factors'
         q, r, _ = local[i]
-        Q[lo:hi] = q @ (Q2[o:o + r.shape[0]] @ to_basis).astype(dtype)
+        Q[lo:hi] = q @ (Q2[offsets[i]:offsets[i] + r.shape[0]] @ to_basis).astype(dtype)
         local[i] = None  # each chunk's factor is freed once used
 
-    over_chunks(len(bounds), lambda a, b: [assemble(i) for i in range(a, b)], 1)
+    over_chunks(n, assemble, size)
     MQ = tall_matmul(MX, (to_mass @ L_inv_T).astype(dtype))
     return Q, MQ, L.T @ (s[:, None] * Vt)
 
