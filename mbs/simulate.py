@@ -362,13 +362,31 @@ class ResultWriter:
 @contextmanager
 def streamed(writer: "ResultWriter | None"):
     """Around a run that streams to ``writer`` (or None): finish the file when the block ends,
-    keep the samples as ``.partial`` marked incomplete when it raises."""
+    keep the samples as ``.partial`` marked incomplete when it raises. A stop (Ctrl-C, or a
+    signal handler's KeyboardInterrupt) that compiled code turned into another error is raised
+    as the stop again: numba's dispatcher reports an exception raised while it calls back into
+    Python as ``SystemError``, with the interrupt only in the error's cause."""
     try:
         yield
     except BaseException as exc:
+        stop = _interrupt_behind(exc)
         if writer is not None:
-            writer.abandon(exc)
+            writer.abandon(stop if stop is not None else exc)
+        if stop is not None and stop is not exc:
+            raise stop from exc
         raise
+
+
+def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
+    """The KeyboardInterrupt that ``exc`` is, or that caused it (through ``__cause__`` or
+    ``__context__``), else None."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ if exc.__cause__ is not None else exc.__context__
+    return None
     if writer is not None:
         writer.finish()
 

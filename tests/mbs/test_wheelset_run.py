@@ -230,6 +230,28 @@ def test_a_stopped_run_keeps_its_samples_and_leaves_the_target_alone(body, tmp_p
     assert mid.shape[0] == q.shape[0] and np.ptp(mid) > 0  # the axle bends as it turns
 
 
+def test_a_stop_that_compiled_code_turned_into_another_error_is_still_a_stop(body, tmp_path):
+    """numba's dispatcher reports a KeyboardInterrupt raised while it calls back into Python
+    (the signal handler firing there) as SystemError, with the interrupt as its cause: the run
+    is stopped all the same, raises the interrupt and says so in RESULT.partial."""
+    sc = dataclasses.replace(scenario(tmp_path, duration=0.002), output_every=1)
+    target = tmp_path / "run.h5"
+
+    def stop(k, n):
+        if k == 50:
+            try:
+                raise KeyboardInterrupt("SIGTERM")
+            except KeyboardInterrupt as exc:
+                raise SystemError("CPUDispatcher(<function floating_frame_terms>) returned a result with an "
+                                  "exception set") from exc
+
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM"):
+        simulate(body, sc, target, progress=stop)
+    with h5py.File(str(target) + ".partial") as f:
+        assert not f.attrs["complete"] and f.attrs["stopped"] == "KeyboardInterrupt: SIGTERM"
+    assert not target.exists()
+
+
 def test_simulate_command(tmp_path, capsys):
     path = tmp_path / "s.toml"
     path.write_text(SCENARIO.format(duration=0.001, speed=200, track="rigid", defects=""))
