@@ -375,6 +375,8 @@ def streamed(writer: "ResultWriter | None"):
         if stop is not None and stop is not exc:
             raise stop from exc
         raise
+    if writer is not None:
+        writer.finish()
 
 
 def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
@@ -387,8 +389,6 @@ def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
         seen.add(id(exc))
         exc = exc.__cause__ if exc.__cause__ is not None else exc.__context__
     return None
-    if writer is not None:
-        writer.finish()
 
 
 def _attributes(body: Body, scenario: Scenario) -> dict:
