@@ -7,7 +7,14 @@ directly with the SPD matrix type (mtype 2, upper triangle, zero-based) and the 
 for every solve; pypardiso's own ``spsolve`` would do an unsymmetric LU and re-analyse each call.
 MKL's variable-block (VBSR) input form (iparm[36] < 0) halves the analysis time at 1.1 M DOF
 (11 s to 5 s) but failed here with error -2 in block solves of an RBE3-coupled matrix, so it is
-not used.
+not used. A positive definite matrix made of 3 x 3 node blocks (elasticity with the DOFs numbered
+node by node, as :mod:`fe.assembly` does) is given in the fixed block form instead (BSR, iparm[36]
+= 3): the ordering then works on the node graph, a ninth of the entries. Measured at 1.1 M DOF on
+an AMD EPYC, single precision: analysis 4.0 s against 10.5 s, numerical factorisation 24.6 s
+against 25.7 s, the same residual; the whole factorisation, conversion included, 30.5 s against
+38-42 s. An indefinite LDL' factor (Sturm counts) at 196 k DOF: 4.4-5.2 s against 6.2-7.5 s, the
+same inertia. Matrices that are not made of whole node blocks (RBE3 couplings, Lagrange
+multipliers; see BLOCK_FILL_LIMIT) stay in CSR.
 
 A PARDISO factor can also be made in single precision (``precision='single'``): at 1.1 M DOF it
 took 32 s and 3.5 GB against 53 s and 7.3 GB in double, but its solves are only good to a few
@@ -92,6 +99,53 @@ def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
 REPRODUCIBLE_RHS_MULTIPLE = 8
 
 
+#: DOFs per node block of the BSR form
+NODE_BLOCK = 3
+#: the BSR form is used where its blocks hold at most this many stored entries per entry of the
+#: CSR matrix (blocking stores, and PARDISO computes with, the zeros of a partly filled block:
+#: those a sum K - sigma M cancels exactly). Measured: Tet10 K - sigma M 1.000003 at 1.1 M DOF,
+#: 1.0002-1.001 on the test cylinder and bar, the same with RBE2 interfaces coupled (1.00006);
+#: RBE3-coupled 1.021 at 26 k DOF, which stays in CSR: there a single-precision BSR factor of
+#: the barely definite K - sigma M of a free body went through where the CSR one stopped at a
+#: lost pivot (and the mixed solve fell back to double precision), and its search then gave
+#: frequencies 1e-4 too high (test_rbe3_adds_no_stiffness_and_keeps_the_mass)
+BLOCK_FILL_LIMIT = 1.005
+
+
+def upper_block_triangle(A: sp.csr_matrix, size: int = NODE_BLOCK) -> sp.bsr_matrix | None:
+    """The upper block triangle of A in ``size`` x ``size`` blocks (diagonal blocks whole), or None
+    where A is not made of such blocks: its order is not a multiple of ``size``, or the blocks
+    would store more than BLOCK_FILL_LIMIT times A's entries."""
+    n = A.shape[0]
+    if n % size or n < size or A.nnz == 0:
+        return None
+    A = A.tocsr()
+    if not A.has_sorted_indices:
+        A = A.sorted_indices()
+    # A cheap bound before any block is made: each block meets at most ``size`` rows, so the
+    # blocks number at least the rows' distinct block columns over ``size`` (an exact count of
+    # the blocks takes as long as the conversion, 1.2 s at 1.1 M DOF)
+    block_columns = A.indices // size
+    row_starts = np.zeros(A.nnz, dtype=bool)
+    row_starts[A.indptr[:-1][np.diff(A.indptr) > 0]] = True
+    distinct = int(np.count_nonzero(row_starts[1:] | (block_columns[1:] != block_columns[:-1]))) + 1
+    del block_columns, row_starts
+    if distinct * size > BLOCK_FILL_LIMIT * A.nnz:
+        return None
+    B = sp.bsr_matrix(A, blocksize=(size, size))
+    if B.data.size > BLOCK_FILL_LIMIT * A.nnz:
+        return None
+    B.sort_indices()
+    block_rows = np.repeat(np.arange(n // size, dtype=B.indices.dtype), np.diff(B.indptr))
+    keep = B.indices >= block_rows
+    counts = np.bincount(block_rows[keep], minlength=n // size)
+    indptr = np.zeros(n // size + 1, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    out = sp.bsr_matrix((B.data[keep], B.indices[keep], indptr), shape=A.shape, blocksize=(size, size))
+    out.has_sorted_indices = True
+    return out
+
+
 def _fortran_copy(b: np.ndarray, dtype: type, width: int | None = None, chunk: int = 8192) -> np.ndarray:
     """b (n,) or (n, k) as a Fortran array of ``dtype``, with zero columns after b's up to
     ``width`` (≥ k) when given; a C-ordered block is transposed by row chunks that stay in cache
@@ -118,14 +172,32 @@ class PardisoFactorization:
             raise ValueError(f"unknown precision {precision!r} (double, single)")
         self.precision = precision
         self._dtype = np.float64 if precision == "double" else np.float32
-        U = upper_triangle(sp.csr_matrix(A, dtype=np.float64))
-        self.n = U.shape[0]
-        if np.any(np.diff(U.indptr) == 0):
+        A = sp.csr_matrix(A, dtype=np.float64)
+        self.n = A.shape[0]
+        if np.any(np.diff(A.indptr) == 0):
             raise SolverError("matrix has an empty row: a DOF with no stiffness (unconnected node?)")
+        self.mtype = 2 if spd else -2
+        self._factored = False
+        U = upper_block_triangle(A)
+        if U is not None:
+            try:
+                self._factor(U, NODE_BLOCK)
+                return
+            except SolverError:
+                # MKL's block form reports a singular matrix as error -13 where CSR says -4 (zero
+                # pivot): the CSR factorisation says what is wrong, or goes through
+                self.free()
+        self._factor(upper_triangle(A), 1)
+
+    def _factor(self, U: sp.spmatrix, block: int) -> None:
+        """Analyse and factorise the upper (block) triangle U: CSR for ``block`` 1, else BSR."""
+        #: rows (and columns) per stored block: NODE_BLOCK in the block form, 1 in CSR
+        self.block = block
+        # (a BSR matrix's data are its blocks, each row-major: what PARDISO's BSR form reads)
         self._data = np.ascontiguousarray(U.data, dtype=self._dtype)
         self._indptr = U.indptr.astype(np.int32)
         self._indices = U.indices.astype(np.int32)
-        self.mtype = 2 if spd else -2
+        del U
         self._pt = np.zeros(64, dtype=np.int64)
         self._iparm = np.zeros(64, dtype=np.int32)
         self._iparm[0] = 1  # use the values below, defaults elsewhere
@@ -137,16 +209,16 @@ class PardisoFactorization:
         self._iparm[33] = os.cpu_count() or 1
         self._iparm[9] = 8  # pivot perturbation 1e-8 (only used for indefinite matrices)
         self._iparm[17] = -1  # report the number of non-zeros in the factor
-        self._iparm[27] = 0 if precision == "double" else 1
+        self._iparm[27] = 0 if self.precision == "double" else 1
         self._iparm[34] = 1  # zero-based indices
-        self._factored = False
+        self._iparm[36] = 0 if self.block == 1 else self.block  # CSR, or BSR of 3 x 3 blocks
+        self._factored = True  # (from here on MKL may hold memory for this factor: free() releases it)
         self._call(12, np.zeros((self.n, 1)))
-        self._factored = True
 
     @property
     def factor_nonzeros(self) -> int:
-        """Non-zeros in the Cholesky/LDL' factor."""
-        return int(self._iparm[17])
+        """Non-zeros in the Cholesky/LDL' factor (whole blocks of the block form counted entry by entry)."""
+        return int(self._iparm[17]) * self.block ** 2
 
     @property
     def inertia(self) -> tuple[int, int, int]:
@@ -164,7 +236,7 @@ class PardisoFactorization:
 
     def _call(self, phase: int, b: np.ndarray, width: int | None = None) -> np.ndarray:
         b = _fortran_copy(b, self._dtype, width)
-        x = np.zeros_like(b)
+        x = np.empty_like(b)  # (written whole by a solve; zero-filling it cost 0.14 s at 1.1 M x 16)
         nrhs = 1 if b.ndim == 1 else b.shape[1]
         err = ctypes.c_int32(0)
         i32 = ctypes.POINTER(ctypes.c_int32)
@@ -173,7 +245,7 @@ class PardisoFactorization:
             self._pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
             ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(1)),
             ctypes.byref(ctypes.c_int32(self.mtype)), ctypes.byref(ctypes.c_int32(phase)),
-            ctypes.byref(ctypes.c_int32(self.n)),
+            ctypes.byref(ctypes.c_int32(self.n // self.block)),
             self._data.ctypes.data_as(f64), self._indptr.ctypes.data_as(i32),
             self._indices.ctypes.data_as(i32), None, ctypes.byref(ctypes.c_int32(nrhs)),
             self._iparm.ctypes.data_as(i32), ctypes.byref(ctypes.c_int32(0)),

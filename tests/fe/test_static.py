@@ -92,3 +92,34 @@ def test_two_disconnected_parts_are_reported(cylinder_model):
     M2 = sp.block_diag([cylinder_model.M, cylinder_model.M], format="csr")
     with pytest.raises(SolverError, match="at least 10 rigid-body modes instead of 6"):
         free_modes(K2, M2, 4)
+
+
+def test_node_block_form_solves_like_csr_and_is_kept_to_whole_blocks(cylinder_model):
+    """A matrix made of whole 3 x 3 node blocks goes to PARDISO in BSR form (the ordering then
+    works on the node graph), and solves as the CSR factor does; a partly filled block, a shifted
+    numbering or an RBE3 coupling keeps CSR; a singular matrix is reported as such in both forms."""
+    pytest.importorskip("pypardiso")
+    import scipy.sparse as sp
+
+    import fe.solvers.linear as linear
+
+    A = (cylinder_model.K + 1e6 * cylinder_model.M).tocsr()
+    b = np.random.default_rng(5).standard_normal((A.shape[0], 3))
+    blocked = linear.PardisoFactorization(A)
+    assert blocked.block == 3
+    csr_upper = linear.upper_triangle(A)
+    U = linear.upper_block_triangle(A)
+    assert abs(sp.triu(U.tocsr()) - csr_upper).max() == 0  # the same upper triangle, block by block
+    x = blocked.solve(b)
+    assert np.linalg.norm(A @ x - b) < 1e-10 * np.linalg.norm(b)
+    shifted = A[1:, 1:][:-2, :-2].tocsr()  # node blocks no longer aligned with the 3 x 3 grid
+    assert linear.upper_block_triangle(shifted) is None and linear.PardisoFactorization(shifted).block == 1
+    loose = A.tolil()
+    loose[0, A.shape[0] - 1] = loose[A.shape[0] - 1, 0] = 1.0  # one entry that fills a new block
+    assert linear.upper_block_triangle(loose.tocsr()) is not None  # (one block: within the limit)
+    sparse_blocks = sp.csr_matrix(A)
+    sparse_blocks.data[::7] = 0.0
+    sparse_blocks.eliminate_zeros()
+    assert linear.upper_block_triangle(sparse_blocks) is None  # a seventh of each block missing
+    with pytest.raises(SolverError, match="singular|positive definite"):
+        linear.PardisoFactorization(cylinder_model.K.tocsr())
