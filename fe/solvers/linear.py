@@ -7,9 +7,9 @@ directly with the SPD matrix type (mtype 2, upper triangle, zero-based) and the 
 for every solve; pypardiso's own ``spsolve`` would do an unsymmetric LU and re-analyse each call.
 MKL's variable-block (VBSR) input form (iparm[36] < 0) halves the analysis time at 1.1 M DOF
 (11 s to 5 s) but failed here with error -2 in block solves of an RBE3-coupled matrix, so it is
-not used. A positive definite matrix made of 3 x 3 node blocks (elasticity with the DOFs numbered
-node by node, as :mod:`fe.assembly` does) is given in the fixed block form instead (BSR, iparm[36]
-= 3): the ordering then works on the node graph, a ninth of the entries. Measured at 1.1 M DOF on
+not used. A matrix made of whole 3 x 3 node blocks (elasticity with the DOFs numbered node by
+node, as :mod:`fe.assembly` does), definite or not, is given in the fixed block form instead (BSR,
+iparm[36] = 3): the ordering then works on the node graph, a ninth of the entries. Measured at 1.1 M DOF on
 an AMD EPYC, single precision: analysis 4.0 s against 10.5 s, numerical factorisation 24.6 s
 against 25.7 s, the same residual; the whole factorisation, conversion included, 30.5 s against
 38-42 s. An indefinite LDL' factor (Sturm counts) at 196 k DOF: 4.4-5.2 s against 6.2-7.5 s, the
