@@ -19,8 +19,10 @@ relative residual ||K phi - omega^2 M phi|| / ||K phi|| of about 5e-6 against 1.
 solve, measured on the test cylinder: enough for a reduction basis, which is orthogonalised again,
 not for residual-sensitive uses, which should ask for 'double'). The single factor needs a
 better-conditioned matrix, so its shift is at least MIXED_SHIFT_SCALE * mean(diag K / diag M)
-below zero (about 30 Hz for a steel wheelset at 1 M DOF). ``precision='double'`` gives the plain
-double-precision solve.
+below zero (about 30 Hz for a steel wheelset at 1 M DOF). The refined pairs' relative residuals
+are then checked against MIXED_RESIDUAL_LIMIT (two sparse products of the modes), so that a
+search on a poor single-precision factor cannot pass for a converged one; pairs that fail are
+solved again in double precision. ``precision='double'`` gives the plain double-precision solve.
 
 A free body can also be solved on an operator shared with static solves instead of a factor of
 K - sigma M: ``flexibility``, the inertia-relief flexibility G of the body held on a statically
@@ -61,6 +63,13 @@ MIXED_LANCZOS_TOL = 1e-4
 #: moves the eigenvalues by the error of the first projection (2e-6 at 1.1 M DOF), and what is left
 #: after it is far smaller (7e-10 at 1.1 M DOF, 1e-10 at 0.33 M, against a double-precision solve)
 MIXED_REFINEMENT_TOL = 1e-5
+#: mixed precision: the refined pairs must have relative residuals ||K x - lambda M x|| / ||K x||
+#: below this, else the single-precision search is not trusted (the solve falls back to double
+#: precision, or fails where 'mixed' was asked for). Refinement stops on eigenvalue changes,
+#: which a poor single-precision factor that did not fail can make small before the pairs are
+#: right (seen once: frequencies 1e-4 too high); measured residuals of sound solves are 5e-6 to
+#: 2e-5 (test cylinder)
+MIXED_RESIDUAL_LIMIT = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,7 +201,30 @@ def _mixed_shift_invert(
     finally:
         bar.close()
         factor.free()
+    t2 = time.perf_counter()
+    worst = largest_relative_residual(K, M, vals, vecs)
+    timings.update(largest_relative_residual=worst, residual_check=time.perf_counter() - t2)
+    if not worst <= MIXED_RESIDUAL_LIMIT:
+        if required:
+            raise SolverError(f"the mixed-precision modes have a relative residual of {worst:.1e} (limit "
+                              f"{MIXED_RESIDUAL_LIMIT:.0e}): solve in double precision")
+        return None
     return vals, vecs, "pardiso (single-precision search, exact refinement)", count + more, sigma
+
+
+def largest_relative_residual(K: sp.spmatrix, M: sp.spmatrix, eigenvalues: np.ndarray, vectors: np.ndarray,
+                              chunk: int = 12) -> float:
+    """max_i ||K x_i - lambda_i M x_i|| / ||K x_i|| over the pairs (columns of ``vectors``, shape
+    (n, m)), a few columns at a time (no temporary larger than (n, chunk))."""
+    K, M = block_product(K), block_product(M)
+    worst = 0.0
+    for s in range(0, vectors.shape[1], chunk):
+        X = np.ascontiguousarray(vectors[:, s:s + chunk])
+        KX = K @ X
+        R = KX - (M @ X) * eigenvalues[s:s + chunk]
+        scale = np.maximum(np.linalg.norm(KX, axis=0), np.finfo(float).tiny)
+        worst = max(worst, float(np.max(np.linalg.norm(R, axis=0) / scale, initial=0.0)))
+    return worst
 
 
 def _arpack(K, M, k, sigma, factor, bar) -> tuple[np.ndarray, np.ndarray, int]:

@@ -96,6 +96,30 @@ def test_non_convergence_is_a_clear_error():
         block_lanczos(solve, M, 30, -1.0, block_size=2, max_dim=20)
 
 
+def test_mixed_precision_modes_that_fail_the_residual_check_are_solved_again_in_double(cylinder_model, monkeypatch):
+    """Refinement stops when the eigenvalues stop moving, which a poor single-precision factor
+    can fake: refined pairs with a relative residual above MIXED_RESIDUAL_LIMIT are not returned
+    ('auto' solves again in double precision, 'mixed' is an error)."""
+    pytest.importorskip("pypardiso")
+    import fe.solvers.eigen as eigen
+
+    rigid = rigid_body_modes(cylinder_model.mesh.nodes)
+    sound = free_modes(cylinder_model.K, cylinder_model.M, 8, rigid_modes=rigid, precision="mixed")
+    assert 0 < sound.timings["largest_relative_residual"] < eigen.MIXED_RESIDUAL_LIMIT
+    refine = eigen.rayleigh_ritz_refinement
+
+    def spoilt(*args, **kwargs):  # pairs 1e-2 off, as a search on a poor operator leaves them
+        vals, vecs, n = refine(*args, **kwargs)
+        return vals, vecs + 1e-2 * np.roll(vecs, 1, axis=1), n
+
+    monkeypatch.setattr(eigen, "rayleigh_ritz_refinement", spoilt)
+    with pytest.raises(SolverError, match="relative residual of .* solve in double precision"):
+        free_modes(cylinder_model.K, cylinder_model.M, 8, rigid_modes=rigid, precision="mixed")
+    again = free_modes(cylinder_model.K, cylinder_model.M, 8, rigid_modes=rigid)
+    assert "single" not in again.solver
+    assert np.allclose(again.frequencies_hz, sound.frequencies_hz, rtol=1e-9)
+
+
 def test_mixed_precision_search_gives_the_double_precision_modes(cylinder_model):
     """Single-precision PARDISO factor for the Lanczos search, then Rayleigh-Ritz refinement with
     exact K and M: the frequencies are those of the all-double solve to 1e-9, the vectors
