@@ -16,7 +16,7 @@ search's orthogonalisation from 65 to 35 s and its peak from 10.8 to 9.1 GiB), a
 :func:`fe.solvers.refinement.rayleigh_ritz_refinement` then makes the pairs exact with the true
 K and M (Davidson steps until no eigenvalue moves by more than 1e-5; the frequencies then agree with a double-precision solve to about 1e-9, while the vectors keep a
 relative residual ||K phi - omega^2 M phi|| / ||K phi|| of about 5e-6 against 1.6e-8 for the double
-solve, measured on the test cylinder: enough for a reduction basis, which is orthogonalised again,
+solve, measured on the test cylinder (up to 8.6e-4 for the worst of 60 modes at 1.1 M DOF): enough for a reduction basis, which is orthogonalised again,
 not for residual-sensitive uses, which should ask for 'double'). The single factor needs a
 better-conditioned matrix, so its shift is at least MIXED_SHIFT_SCALE * mean(diag K / diag M)
 below zero (about 30 Hz for a steel wheelset at 1 M DOF). The refined pairs' relative residuals
@@ -67,9 +67,10 @@ MIXED_REFINEMENT_TOL = 1e-5
 #: below this, else the single-precision search is not trusted (the solve falls back to double
 #: precision, or fails where 'mixed' was asked for). Refinement stops on eigenvalue changes,
 #: which a poor single-precision factor that did not fail can make small before the pairs are
-#: right (seen once: frequencies 1e-4 too high); measured residuals of sound solves are 5e-6 to
-#: 2e-5 (test cylinder)
-MIXED_RESIDUAL_LIMIT = 1e-3
+#: right (seen once: frequencies 1e-4 too high). Measured on sound solves: 5e-6 to 6e-5 on the
+#: test cylinder, 8.6e-4 at 1.1 M DOF (the worst of 60 modes); modes mixed with another at 1e-3
+#: of its amplitude give 3e-2 on the cylinder
+MIXED_RESIDUAL_LIMIT = 1e-2
 
 
 @dataclass(frozen=True, eq=False)
