@@ -78,8 +78,8 @@ def peak_gib():
 
 
 def _cpu_model() -> str | None:
-    """/proc/cpuinfo's model name: MKL's PARDISO ran 1.9x slower on an AMD EPYC than on the Intel
-    Xeon this machine had before, so figures are only comparable on the same model."""
+    """/proc/cpuinfo's model name: this machine has been an Intel Xeon and then an AMD EPYC, and
+    figures are only comparable on the same model."""
     try:
         with open("/proc/cpuinfo") as fh:
             for line in fh:

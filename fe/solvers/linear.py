@@ -73,16 +73,25 @@ def default_solver() -> str:
     return available_solvers()[0]
 
 
+def _upper_part(indptr: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which stored entries of a compressed-row pattern lie on or above the diagonal (column >=
+    row; rows and columns in the pattern's own units, entries or blocks), and the row pointer of
+    those entries alone."""
+    n_rows = indptr.size - 1
+    rows = np.repeat(np.arange(n_rows, dtype=indices.dtype), np.diff(indptr))
+    keep = indices >= rows
+    counts = np.bincount(rows[keep], minlength=n_rows)
+    del rows
+    upper_indptr = np.zeros(n_rows + 1, dtype=np.int64)
+    np.cumsum(counts, out=upper_indptr[1:])
+    return keep, upper_indptr
+
+
 def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
     """The upper triangle (diagonal included) of a CSR matrix, without a COO detour."""
     A = A.tocsr()
     A.sort_indices()
-    rows = np.repeat(np.arange(A.shape[0], dtype=A.indices.dtype), np.diff(A.indptr))
-    keep = A.indices >= rows
-    counts = np.bincount(rows[keep], minlength=A.shape[0])
-    del rows
-    indptr = np.zeros(A.shape[0] + 1, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:])
+    keep, indptr = _upper_part(A.indptr, A.indices)
     out = sp.csr_matrix((A.data[keep], A.indices[keep], indptr), shape=A.shape)
     out.has_sorted_indices = True
     return out
@@ -136,11 +145,7 @@ def upper_block_triangle(A: sp.csr_matrix, size: int = NODE_BLOCK) -> sp.bsr_mat
     if B.data.size > BLOCK_FILL_LIMIT * A.nnz:
         return None
     B.sort_indices()
-    block_rows = np.repeat(np.arange(n // size, dtype=B.indices.dtype), np.diff(B.indptr))
-    keep = B.indices >= block_rows
-    counts = np.bincount(block_rows[keep], minlength=n // size)
-    indptr = np.zeros(n // size + 1, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:])
+    keep, indptr = _upper_part(B.indptr, B.indices)
     out = sp.bsr_matrix((B.data[keep], B.indices[keep], indptr), shape=A.shape, blocksize=(size, size))
     out.has_sorted_indices = True
     return out
