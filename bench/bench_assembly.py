@@ -24,6 +24,7 @@ from fe.materials import STEEL
 mesh = read_mesh({path!r})
 t0 = time.perf_counter()
 fem = assemble(mesh, STEEL)
+M = fem.M  # the DOF-expanded mass (made on first use): what scikit-fem assembles too
 t = time.perf_counter() - t0
 print(json.dumps({{"seconds": t, "peak_gib": peak_gib(), "n_dofs": mesh.n_dofs, "n_elements": mesh.n_elements,
                   "nnz_K": int(fem.K.nnz), "nnz_M": int(fem.M.nnz), "mass": float(fem.scalar_mass.sum()),

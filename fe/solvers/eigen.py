@@ -48,6 +48,7 @@ from .block_lanczos import block_lanczos, m_orthonormalise
 from .linear import default_solver, factorize
 from .products import block_product
 from .refinement import rayleigh_ritz_refinement
+from .sparse_kernels import linear_combination
 from .static import reduce_system
 
 #: default shift: -(2 pi * 1 Hz)^2, rad^2/s^2
@@ -147,7 +148,7 @@ def _shift_invert(
     t0 = time.perf_counter()
     owned = factor is None
     if owned:
-        factor = factorize((K - sigma * M).tocsr(), spd=True, solver=solver)
+        factor = factorize(linear_combination(K, M, -sigma), spd=True, solver=solver)
     t1 = time.perf_counter()
     timings["factorisation"] = t1 - t0
     bar = counter("eigen solves", "solve", progress)
@@ -183,7 +184,7 @@ def _mixed_shift_invert(
     sigma = min(sigma, -MIXED_SHIFT_SCALE * float(np.mean(K.diagonal() / M.diagonal())))
     t0 = time.perf_counter()
     try:
-        factor = factorize((K - sigma * M).tocsr(), spd=True, solver="pardiso", precision="single")
+        factor = factorize(linear_combination(K, M, -sigma), spd=True, solver="pardiso", precision="single")
     except SolverError:
         if required:
             raise
@@ -266,7 +267,7 @@ def eigenvalues_below(K: sp.spmatrix, M: sp.spmatrix, limit: float, solver: str 
     if (solver or default_solver()) != "pardiso":
         return None
     try:
-        factor = factorize((K - limit * M).tocsr(), spd=False, solver="pardiso")
+        factor = factorize(linear_combination(K, M, -limit), spd=False, solver="pardiso")
     except SolverError:
         return None  # exactly singular: limit is an eigenvalue
     try:
@@ -416,9 +417,15 @@ def free_modes(
     # one copy of the elastic columns, in frequency order, normalised and signed in place
     # (at 1.1 M DOF, 60 modes, each further copy of the block costs half a gigabyte and a second)
     elastic = np.flatnonzero(~rigid)[np.argsort(vals[~rigid])]
+    shapes = vecs[:, elastic]
+    if method != "block":
+        # the block solver's vectors are Ritz vectors of an M-orthonormal basis, so M-orthonormal to
+        # rounding already (a further normalisation cost 1.3 s at 1.1 M DOF, 60 modes); ARPACK's
+        # are normalised here
+        shapes = _mass_normalise(shapes, M)
     return Modes(
         frequencies_hz=_hz(vals[elastic]),
-        shapes=fix_signs(_mass_normalise(vecs[:, elastic], M), overwrite=True),
+        shapes=fix_signs(shapes, overwrite=True),
         rigid_shapes=_mass_normalise(vecs[:, rigid], M),
         rigid_eigenvalues=vals[rigid],
         solver=name,

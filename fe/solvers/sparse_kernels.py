@@ -1,0 +1,180 @@
+"""Compiled pattern operations on CSR matrices that feed a factorisation.
+
+Why: before each factorisation of a 1.1 M-DOF K - sigma M, scipy spent 3.1 s on the sum (its
+generic merge allocates for both patterns, then prunes) and 3.0 s turning the result into the
+upper block triangle PARDISO reads (a bound check, a BSR conversion, then a selection of the
+upper blocks): 6 s of a 30-40 s factorisation. These kernels do the same in one merge each.
+
+Both keep every entry of the union pattern, also where a sum cancels to an exact zero: a
+factorisation works on the pattern, and the block form stores such zeros anyway.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def _sum_row_counts(a_ptr, a_idx, b_ptr, b_idx, counts):
+    for row in range(counts.size):
+        i, i_end = a_ptr[row], a_ptr[row + 1]
+        j, j_end = b_ptr[row], b_ptr[row + 1]
+        c = 0
+        while i < i_end and j < j_end:
+            if a_idx[i] < b_idx[j]:
+                i += 1
+            elif a_idx[i] > b_idx[j]:
+                j += 1
+            else:
+                i += 1
+                j += 1
+            c += 1
+        counts[row] = c + (i_end - i) + (j_end - j)
+
+
+@njit(cache=True, nogil=True)
+def _sum_rows(a_ptr, a_idx, a_val, b_ptr, b_idx, b_val, beta, ptr, idx, val):
+    for row in range(ptr.size - 1):
+        i, i_end = a_ptr[row], a_ptr[row + 1]
+        j, j_end = b_ptr[row], b_ptr[row + 1]
+        k = ptr[row]
+        while i < i_end or j < j_end:
+            if j >= j_end or (i < i_end and a_idx[i] < b_idx[j]):
+                idx[k] = a_idx[i]
+                val[k] = a_val[i]
+                i += 1
+            elif i >= i_end or a_idx[i] > b_idx[j]:
+                idx[k] = b_idx[j]
+                val[k] = beta * b_val[j]
+                j += 1
+            else:
+                idx[k] = a_idx[i]
+                val[k] = a_val[i] + beta * b_val[j]
+                i += 1
+                j += 1
+            k += 1
+
+
+def _sorted_csr(A: sp.spmatrix) -> sp.csr_matrix:
+    A = sp.csr_matrix(A)
+    if A.dtype != np.float64:
+        A = A.astype(np.float64)
+    if not A.has_sorted_indices:
+        A = A.sorted_indices()
+    return A
+
+
+def linear_combination(A: sp.spmatrix, B: sp.spmatrix, beta: float) -> sp.csr_matrix:
+    """A + beta B in CSR with sorted columns, on the union of the two patterns (float64)."""
+    if A.shape != B.shape:
+        raise ValueError(f"shapes {A.shape} and {B.shape} differ")
+    A, B = _sorted_csr(A), _sorted_csr(B)
+    counts = np.empty(A.shape[0], dtype=np.int64)
+    _sum_row_counts(A.indptr, A.indices, B.indptr, B.indices, counts)
+    indptr = np.zeros(A.shape[0] + 1, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    index_type = np.int32 if A.shape[1] < 2**31 else np.int64
+    indices = np.empty(indptr[-1], dtype=index_type)
+    data = np.empty(indptr[-1], dtype=np.float64)
+    _sum_rows(A.indptr, A.indices, A.data, B.indptr, B.indices, B.data, float(beta), indptr, indices, data)
+    if indptr[-1] < 2**31:
+        indptr = indptr.astype(np.int32)
+    out = sp.csr_matrix((data, indices, indptr), shape=A.shape)
+    out.has_sorted_indices = True
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _next_block(ptr, idx, row0, size, size_rows, pos, end):
+    """The smallest block column at the rows' read positions (or -1 when all are done)."""
+    best = -1
+    for r in range(size_rows):
+        if pos[r] < end[r]:
+            col = idx[pos[r]] // size
+            if best < 0 or col < best:
+                best = col
+    return best
+
+
+@njit(cache=True, nogil=True)
+def _block_counts(ptr, idx, size, counts_all, counts_upper):
+    pos = np.empty(size, dtype=np.int64)
+    end = np.empty(size, dtype=np.int64)
+    for block_row in range(counts_all.size):
+        row0 = block_row * size
+        for r in range(size):
+            pos[r] = ptr[row0 + r]
+            end[r] = ptr[row0 + r + 1]
+        n_all = 0
+        n_upper = 0
+        while True:
+            col = _next_block(ptr, idx, row0, size, size, pos, end)
+            if col < 0:
+                break
+            n_all += 1
+            if col >= block_row:
+                n_upper += 1
+            bound = (col + 1) * size
+            for r in range(size):
+                while pos[r] < end[r] and idx[pos[r]] < bound:
+                    pos[r] += 1
+        counts_all[block_row] = n_all
+        counts_upper[block_row] = n_upper
+
+
+@njit(cache=True, nogil=True)
+def _upper_blocks(ptr, idx, val, size, block_ptr, block_idx, blocks):
+    pos = np.empty(size, dtype=np.int64)
+    end = np.empty(size, dtype=np.int64)
+    for block_row in range(block_ptr.size - 1):
+        row0 = block_row * size
+        for r in range(size):
+            pos[r] = ptr[row0 + r]
+            end[r] = ptr[row0 + r + 1]
+        k = block_ptr[block_row]
+        while True:
+            col = _next_block(ptr, idx, row0, size, size, pos, end)
+            if col < 0:
+                break
+            upper = col >= block_row
+            if upper:
+                block_idx[k] = col
+                blocks[k, :, :] = 0.0
+            first, bound = col * size, (col + 1) * size
+            for r in range(size):
+                while pos[r] < end[r] and idx[pos[r]] < bound:
+                    if upper:
+                        blocks[k, r, idx[pos[r]] - first] = val[pos[r]]
+                    pos[r] += 1
+            if upper:
+                k += 1
+
+
+def upper_blocks(A: sp.spmatrix, size: int, fill_limit: float) -> sp.bsr_matrix | None:
+    """The upper block triangle of A (diagonal blocks whole) in ``size`` x ``size`` blocks, or None
+    where the blocks of the whole matrix would store more than ``fill_limit`` times A's entries
+    (or A's order is not a multiple of ``size``)."""
+    n = A.shape[0]
+    if n % size or n < size:
+        return None
+    A = _sorted_csr(A)
+    if A.nnz == 0:
+        return None
+    n_block_rows = n // size
+    counts_all = np.empty(n_block_rows, dtype=np.int64)
+    counts_upper = np.empty(n_block_rows, dtype=np.int64)
+    _block_counts(A.indptr, A.indices, size, counts_all, counts_upper)
+    if int(counts_all.sum()) * size * size > fill_limit * A.nnz:
+        return None
+    block_ptr = np.zeros(n_block_rows + 1, dtype=np.int64)
+    np.cumsum(counts_upper, out=block_ptr[1:])
+    block_idx = np.empty(block_ptr[-1], dtype=np.int32)
+    blocks = np.empty((block_ptr[-1], size, size), dtype=np.float64)
+    _upper_blocks(A.indptr, A.indices, A.data, size, block_ptr, block_idx, blocks)
+    if block_ptr[-1] < 2**31:
+        block_ptr = block_ptr.astype(np.int32)
+    out = sp.bsr_matrix((blocks, block_idx, block_ptr), shape=A.shape, blocksize=(size, size))
+    out.has_sorted_indices = True
+    return out
