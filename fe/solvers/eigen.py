@@ -20,7 +20,8 @@ solve, measured on the test cylinder (up to 8.6e-4 for the worst of 60 modes at 
 not for residual-sensitive uses, which should ask for 'double'). The single factor needs a
 better-conditioned matrix, so its shift is at least MIXED_SHIFT_SCALE * mean(diag K / diag M)
 below zero (about 30 Hz for a steel wheelset at 1 M DOF). The refined pairs' relative residuals
-are then checked against MIXED_RESIDUAL_LIMIT (two sparse products of the modes), so that a
+are then checked against MIXED_RESIDUAL_LIMIT (from the products of the last refinement step, so
+without a further pass over K and M: that pass took 3.2 s at 1.1 M DOF), so that a
 search on a poor single-precision factor cannot pass for a converged one; pairs that fail are
 solved again in double precision. ``precision='double'`` gives the plain double-precision solve.
 
@@ -197,36 +198,22 @@ def _mixed_shift_invert(
         _, vecs, count = block_lanczos(factor.solve, M, k + guard, sigma, tol=MIXED_LANCZOS_TOL,
                                        on_block=bar.update, deflate=deflate, timings=timings,
                                        max_dim=max_subspace, dtype=np.float32)
-        vals, vecs, more = rayleigh_ritz_refinement(K, M, vecs, factor.solve, k, deflate, MIXED_REFINEMENT_TOL,
-                                                    zero_level=zero_level, on_block=bar.update, timings=timings)
+        vals, vecs, more, residuals = rayleigh_ritz_refinement(
+            K, M, vecs, factor.solve, k, deflate, MIXED_REFINEMENT_TOL, zero_level=zero_level,
+            on_block=bar.update, timings=timings,
+        )
         timings["iteration"] = time.perf_counter() - t1
     finally:
         bar.close()
         factor.free()
-    t2 = time.perf_counter()
-    worst = largest_relative_residual(K, M, vals, vecs)
-    timings.update(largest_relative_residual=worst, residual_check=time.perf_counter() - t2)
+    worst = float(np.max(residuals, initial=0.0))
+    timings["largest_relative_residual"] = worst
     if not worst <= MIXED_RESIDUAL_LIMIT:
         if required:
             raise SolverError(f"the mixed-precision modes have a relative residual of {worst:.1e} (limit "
                               f"{MIXED_RESIDUAL_LIMIT:.0e}): solve in double precision")
         return None
     return vals, vecs, "pardiso (single-precision search, exact refinement)", count + more, sigma
-
-
-def largest_relative_residual(K: sp.spmatrix, M: sp.spmatrix, eigenvalues: np.ndarray, vectors: np.ndarray,
-                              chunk: int = 12) -> float:
-    """max_i ||K x_i - lambda_i M x_i|| / ||K x_i|| over the pairs (columns of ``vectors``, shape
-    (n, m)), a few columns at a time (no temporary larger than (n, chunk))."""
-    K, M = block_product(K), block_product(M)
-    worst = 0.0
-    for s in range(0, vectors.shape[1], chunk):
-        X = np.ascontiguousarray(vectors[:, s:s + chunk])
-        KX = K @ X
-        R = KX - (M @ X) * eigenvalues[s:s + chunk]
-        scale = np.maximum(np.linalg.norm(KX, axis=0), np.finfo(float).tiny)
-        worst = max(worst, float(np.max(np.linalg.norm(R, axis=0) / scale, initial=0.0)))
-    return worst
 
 
 def _arpack(K, M, k, sigma, factor, bar) -> tuple[np.ndarray, np.ndarray, int]:

@@ -24,8 +24,8 @@ import scipy.sparse as sp
 from wheelflex.errors import SolverError
 
 from .block_lanczos import m_orthonormalise_gram
-from .dense import tall_gram, tall_matmul, tall_subtract
-from .products import block_product, projected
+from .dense import tall_gram, tall_matmul, tall_rmul_inplace, tall_subtract
+from .products import block_product
 
 
 def _project_out(T: np.ndarray, bases: list[tuple[np.ndarray, np.ndarray]]) -> None:
@@ -41,6 +41,16 @@ def _combine(A: np.ndarray, B: np.ndarray, YA: np.ndarray, YB: np.ndarray) -> np
     out = tall_matmul(A, YA)
     tall_subtract(out, B, -YB)
     return out
+
+
+def _relative_residuals(KX: np.ndarray, MB: np.ndarray, MT: np.ndarray, old_part: np.ndarray,
+                        new_part: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """||K x_i - theta_i M x_i|| / ||K x_i|| for X = B old_part + T new_part, from K X and the kept
+    M B, M T (K X is overwritten by the residuals)."""
+    scale = np.maximum(np.linalg.norm(KX, axis=0), np.finfo(float).tiny)
+    tall_subtract(KX, MB, old_part * theta)
+    tall_subtract(KX, MT, new_part * theta)
+    return np.linalg.norm(KX, axis=0) / scale
 
 
 def rayleigh_ritz_refinement(
@@ -90,6 +100,9 @@ def rayleigh_ritz_refinement(
         M-orthonormal eigenvectors.
     n_solves : int
         Right-hand sides solved.
+    residuals : ndarray (n_wanted,)
+        ||K x_i - lambda_i M x_i|| / ||K x_i|| of the returned pairs (from the products the last
+        step formed anyway: no further pass over K and M).
     """
     t0 = time.perf_counter()
     K, M = block_product(K), block_product(M)
@@ -121,12 +134,14 @@ def rayleigh_ritz_refinement(
         if on_block is not None:
             on_block(T.shape[1])
         _project_out(T, [(D, MD), (B, MB)])  # span B = span X
-        T, _ = m_orthonormalise_gram(T, M @ T, overwrite=True)
+        T, MT = m_orthonormalise_gram(T, M @ T, overwrite=True)
         # the pencil on the M-orthonormal basis [X, T]: X^T K X = diag(theta), X^T K T = Y^T (K B)^T T.
-        # Neither M T nor K T is kept: only a further step (rare) needs them, and it forms K and M
-        # times its new basis instead; at the peak this holds B, K B, M B and T (four tall blocks).
+        # K T and M T are kept for the residuals of the result (six tall blocks at the peak: 3.7 GB
+        # at 1.1 M DOF, 70 vectors); a further step (rare) forms K and M times its new basis instead.
+        KT = K @ T
         XKT = Y.T @ tall_gram(KB, T)
-        H = np.block([[np.diag(theta), XKT], [XKT.T, projected(K, T, chunk=24)]])  # K T by 24 columns
+        TKT = tall_gram(T, KT)
+        H = np.block([[np.diag(theta), XKT], [XKT.T, 0.5 * (TKT + TKT.T)]])
         new_theta, Z = np.linalg.eigh(H)
         new_theta, Z = new_theta[:m], Z[:, :m]
         m_old = B.shape[1]
@@ -138,10 +153,17 @@ def rayleigh_ritz_refinement(
         if change.max() <= tol:
             # only the wanted vectors are formed: X_new = B (Y Z_1) + T Z_2
             wanted = Z[:, :n_wanted]
-            X = _combine(B, T, Y @ wanted[:m_old], wanted[m_old:])
+            old_part, new_part = Y @ wanted[:m_old], wanted[m_old:]
+            # K X = K B (Y Z_1) + K T Z_2 made in K T's memory, then the residuals in place of it
+            # (at most six tall blocks live at once, where forming X first made eight)
+            KX = tall_rmul_inplace(KT, new_part)
+            tall_subtract(KX, KB, -old_part)
+            residuals = _relative_residuals(KX, MB, MT, old_part, new_part, theta[:n_wanted])
+            del KX, KT, MT, KB, MB
+            X = _combine(B, T, old_part, new_part)
             break
         # a further step works in the basis of the new Ritz vectors
-        del KB, MB
+        del KB, MB, KT, MT
         B = _combine(B, T, Y @ Z[:m_old], Z[m_old:])
         del T
         KB, MB = K @ B, M @ B
@@ -153,4 +175,4 @@ def rayleigh_ritz_refinement(
         )
     if timings is not None:
         timings.update(refinement_steps=step, refinement=time.perf_counter() - t0)
-    return theta[:n_wanted], X, n_solves
+    return theta[:n_wanted], X, n_solves, residuals

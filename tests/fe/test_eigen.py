@@ -108,9 +108,13 @@ def test_mixed_precision_modes_that_fail_the_residual_check_are_solved_again_in_
     assert 0 < sound.timings["largest_relative_residual"] < eigen.MIXED_RESIDUAL_LIMIT
     refine = eigen.rayleigh_ritz_refinement
 
-    def spoilt(*args, **kwargs):  # pairs 1e-2 off, as a search on a poor operator leaves them
-        vals, vecs, n = refine(*args, **kwargs)
-        return vals, vecs + 1e-2 * np.roll(vecs, 1, axis=1), n
+    def spoilt(K, M, *args, **kwargs):  # pairs 1e-2 off, as a search on a poor operator leaves them
+        vals, vecs, n, residuals = refine(K, M, *args, **kwargs)
+        reported = np.linalg.norm(K @ vecs - (M @ vecs) * vals, axis=0) / np.linalg.norm(K @ vecs, axis=0)
+        np.testing.assert_allclose(residuals, reported, rtol=1e-6)  # what the refinement reports is true
+        vecs = vecs + 1e-2 * np.roll(vecs, 1, axis=1)
+        KX = K @ vecs
+        return vals, vecs, n, np.linalg.norm(KX - (M @ vecs) * vals, axis=0) / np.linalg.norm(KX, axis=0)
 
     monkeypatch.setattr(eigen, "rayleigh_ritz_refinement", spoilt)
     with pytest.raises(SolverError, match="relative residual of .* solve in double precision"):
@@ -184,13 +188,17 @@ def test_refinement_reaches_the_exact_pairs_from_a_poor_operator_in_several_step
     perturbed = (K - sigma * M).toarray() @ (np.eye(n) + 0.2 * (Q * rng.uniform(-1, 1, n)) @ Q.T)
     start = exact_vecs[:, :24] + 0.01 * rng.standard_normal((n, 24))
     timings = {}
-    vals, vecs, n_solves = rayleigh_ritz_refinement(K, M, start, lambda B: np.linalg.solve(perturbed, B), 10,
-                                                    tol=1e-11, max_steps=30, timings=timings)
+    vals, vecs, n_solves, residuals = rayleigh_ritz_refinement(
+        K, M, start, lambda B: np.linalg.solve(perturbed, B), 10, tol=1e-11, max_steps=30, timings=timings,
+    )
     assert timings["refinement_steps"] > 1 and n_solves == 24 * timings["refinement_steps"]
     assert np.allclose(vals, exact_vals[:10], rtol=1e-10, atol=0)
     assert np.abs(vecs.T @ (M @ vecs) - np.eye(10)).max() < 1e-10
     residual = K @ vecs - (M @ vecs) * vals
     assert np.abs(residual).max() < 1e-6 * np.abs(K @ vecs).max()
+    # the reported residuals are those of the returned pairs, though formed from the step's products
+    np.testing.assert_allclose(residuals, np.linalg.norm(residual, axis=0) / np.linalg.norm(K @ vecs, axis=0),
+                               rtol=1e-3)
 
 
 def test_sturm_count_gives_the_modes_below_a_frequency(cylinder_model):
