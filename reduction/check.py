@@ -23,10 +23,12 @@ DEFAULT_THRESHOLD_PCT = 5.0
 DEGENERATE = 5e-3
 
 
-def mac_matrix(A: np.ndarray, B: np.ndarray, M: sp.spmatrix, chunk: int = 256) -> np.ndarray:
+def mac_matrix(A: np.ndarray, B: np.ndarray, M: sp.spmatrix, chunk: int = 32) -> np.ndarray:
     """MAC of every column of A against every column of B, shape (a, b).
 
-    Only M A is formed whole; B (often the larger, a reduced basis) is taken a column block at a time."""
+    Only M A is formed whole; B (often the larger, a reduced basis) is taken a column block at a
+    time (a block's copy and its product with M were 2 GB of a 958 k-DOF reduction's peak when it
+    was the whole basis)."""
     MA = M @ A
     cross = MA.T @ B
     b_norm = np.concatenate([np.einsum("ij,ij->j", B[:, k:k + chunk], M @ B[:, k:k + chunk])

@@ -281,7 +281,9 @@ def block_lanczos(
             f"dimension {dim} (largest relative residual {np.max(resid / np.abs(theta)):.1e}); "
             "allow a larger subspace or ask for fewer modes"
         )
-    vectors = tall_matmul(V[:, r:k], Y.astype(dtype))  # Y's rows follow the Lanczos blocks, not the deflated vectors
     eigenvalues = sigma + 1.0 / theta
     idx = np.argsort(eigenvalues)
-    return eigenvalues[idx], vectors[:, idx], n_solves
+    # Y's rows follow the Lanczos blocks, not the deflated vectors; its columns are put in order
+    # first, so that no reordered copy of the vectors is made beside them and the basis
+    vectors = tall_matmul(V[:, r:k], Y[:, idx].astype(dtype))
+    return eigenvalues[idx], vectors, n_solves

@@ -167,7 +167,9 @@ def _shift_invert(
         if owned and hasattr(factor, "free"):
             factor.free()
     order = np.argsort(vals)
-    return vals[order], vecs[:, order], factor.name, count
+    if np.any(np.diff(order) != 1):  # (block Lanczos returns them in order: no copy of the vectors)
+        vals, vecs = vals[order], vecs[:, order]
+    return vals, vecs, factor.name, count
 
 
 def _mixed_shift_invert(
@@ -271,6 +273,17 @@ def check_sturm_count(frequencies_hz: np.ndarray, fmax_hz: float, count: int | N
     if count is not None and found != count:
         raise SolverError(f"the {what} solve found {found} modes below {fmax_hz:g} Hz where the Sturm count "
                           f"has {count}: a mode was missed")
+
+
+def _columns(parts: list[np.ndarray], index: np.ndarray) -> np.ndarray:
+    """Columns ``index`` of the blocks ``parts`` side by side: a whole block itself where they
+    are exactly its columns in order (the usual case: no copy), else a gathered copy."""
+    start = 0
+    for part in parts:
+        if np.array_equal(index, np.arange(start, start + part.shape[1])):
+            return part
+        start += part.shape[1]
+    return np.hstack(parts)[:, index]
 
 
 def _mass_normalise(vecs: np.ndarray, M: sp.spmatrix) -> np.ndarray:
@@ -381,12 +394,13 @@ def free_modes(
                 factor=factor if flexibility is None else flexibility, max_subspace=max_subspace,
             )
         vals = np.concatenate([energy, vals])
-        vecs = np.hstack([X, vecs])
+        parts = [X, vecs]  # the deflated rigid modes, then the solver's (not stacked: half a GB at 1.1 M DOF)
         k = n_modes + X.shape[1]
     else:
         k = n_modes + expected_rigid
         vals, vecs, name, count = _shift_invert(K, M, k, shift, solver, progress, method, timings=timings,
                                                 factor=factor, max_subspace=max_subspace)
+        parts = [vecs]
     rigid = np.abs(vals) < threshold
     n_rigid = int(rigid.sum())
     if n_rigid != expected_rigid:
@@ -404,7 +418,7 @@ def free_modes(
     # one copy of the elastic columns, in frequency order, normalised and signed in place
     # (at 1.1 M DOF, 60 modes, each further copy of the block costs half a gigabyte and a second)
     elastic = np.flatnonzero(~rigid)[np.argsort(vals[~rigid])]
-    shapes = vecs[:, elastic]
+    shapes = _columns(parts, elastic)
     if method != "block":
         # the block solver's vectors are Ritz vectors of an M-orthonormal basis, so M-orthonormal to
         # rounding already (a further normalisation cost 1.3 s at 1.1 M DOF, 60 modes); ARPACK's
@@ -413,7 +427,7 @@ def free_modes(
     return Modes(
         frequencies_hz=_hz(vals[elastic]),
         shapes=fix_signs(shapes, overwrite=True),
-        rigid_shapes=_mass_normalise(vecs[:, rigid], M),
+        rigid_shapes=_mass_normalise(_columns(parts, np.flatnonzero(rigid)), M),
         rigid_eigenvalues=vals[rigid],
         solver=name,
         shift=shift,

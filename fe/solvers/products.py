@@ -125,10 +125,14 @@ def block_product(A, dtype: type = np.float64):
     return A if A.dtype == np.dtype(dtype) else A.astype(dtype)
 
 
-def projected(A, Q: np.ndarray, chunk: int = 128, skew: bool = False) -> np.ndarray:
+def projected(A, Q: np.ndarray, chunk: int = 32, skew: bool = False) -> np.ndarray:
     """Q^T A Q for a symmetric (or, with ``skew``, skew-symmetric) A: a sparse matrix or anything
     with ``A @ X``. Column block by column block, so only (n, chunk) temporaries are made; each block
-    is multiplied by the columns up to its own only, the other half following by symmetry."""
+    is multiplied by the columns up to its own only, the other half following by symmetry.
+
+    (32 columns: MKL's product costs no more per column than with 70, 0.020 against 0.024 s at
+    1.1 M DOF, while the block's contiguous copy and product, two (n, chunk) arrays, were 2 GB of
+    a reduction's peak with 128 columns at 958 k DOF.)"""
     A = block_product(A)
     sign = -1.0 if skew else 1.0
     m = Q.shape[1]
