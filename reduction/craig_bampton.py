@@ -106,10 +106,7 @@ def craig_bampton(
     except SolverError:
         if factor is not None:
             factor.free()
-        raise InputError(
-            "the interface does not hold the body (the interior stiffness is singular); "
-            "it needs at least three non-collinear nodes with all their DOFs", "craig_bampton", "interface_dofs",
-        ) from None
+        raise _not_held() from None
     try:
         fixed = constrained_modes(K, M, n_modes, held, shift=0.0, solver=solver, progress=progress, factor=factor)
         while fmax_hz is not None and fixed.frequencies_hz[-1] <= fmax_hz and 2 * n_modes + boundary.size < n // 2:
@@ -125,5 +122,20 @@ def craig_bampton(
     retained = fixed.frequencies_hz[keep]
     Phi = np.hstack(parts)
     del parts, Psi, fixed
-    return orthogonalise(Phi, K, M, "craig-bampton", expected_rigid=expected_rigid, retained_hz=retained,
-                         overwrite=True)
+    basis = orthogonalise(Phi, K, M, "craig-bampton", retained_hz=retained, overwrite=True)
+    if expected_rigid is not None and basis.n_rigid < expected_rigid:
+        # A singular K_ii need not stop its factorisation: rounding can leave a tiny pivot of
+        # either sign (it did in one run of four with the block form), and the constraint modes
+        # are then wrong in the directions the interface leaves free, so that the basis lacks
+        # rigid motions. Six rigid motions are in any Craig-Bampton basis of a held free body.
+        raise _not_held(f" (the basis has {basis.n_rigid} rigid-body modes instead of {expected_rigid})")
+    if expected_rigid is not None and basis.n_rigid != expected_rigid:
+        raise SolverError(f"the reduced basis has {basis.n_rigid} rigid-body modes instead of {expected_rigid}")
+    return basis
+
+
+def _not_held(detail: str = "") -> InputError:
+    return InputError(
+        f"the interface does not hold the body (the interior stiffness is singular{detail}); "
+        "it needs at least three non-collinear nodes with all their DOFs", "craig_bampton", "interface_dofs",
+    )

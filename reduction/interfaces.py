@@ -288,10 +288,17 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
             dependent[k] = piv[:6]
             distributions[k] = D
             independent[slave_dofs[piv[:6]]] = False
+    # q numbers first the DOFs of the nodes that keep all three, node by node, then those left of
+    # the nodes that lost some to an RBE3 (six per interface), then the masters: K and M in q stay
+    # made of whole 3 x 3 node blocks, the form PARDISO factors fastest (fe.solvers.linear), where
+    # numbering the DOFs in their full order shifted every node after an RBE3's first dependent
+    # DOF off the blocks (a 958 k-DOF wheelset's coupled K then filled its blocks to 1.4x)
+    whole = np.repeat(independent.reshape(-1, 3).all(axis=1), 3)
+    free = np.concatenate([np.flatnonzero(whole), np.flatnonzero(independent & ~whole)])
+    n_q = free.size
     q_of = np.full(3 * n_nodes, -1)
-    q_of[independent] = np.arange(int(independent.sum()))
-    n_q = int(independent.sum())
-    rows, cols, vals = [np.flatnonzero(independent)], [np.arange(n_q)], [np.ones(n_q)]
+    q_of[free] = np.arange(n_q)
+    rows, cols, vals = [free], [np.arange(n_q)], [np.ones(n_q)]
     interface_dofs: dict[str, np.ndarray] = {}
     next_master = n_q
     for k, itf in enumerate(interfaces):
@@ -323,7 +330,6 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
                 vals += [to_master[j], to_others[j]]
     T = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(3 * n_nodes, next_master))
-    free = np.flatnonzero(independent)
     return CoupledModel(T, _congruent(K, T, free), _congruent(M, T, free), interface_dofs, tuple(interfaces), free)
 
 
