@@ -5,8 +5,10 @@ generic merge allocates for both patterns, then prunes) and 3.0 s turning the re
 upper block triangle PARDISO reads (a bound check, a BSR conversion, then a selection of the
 upper blocks): 6 s of a 30-40 s factorisation. These kernels do the same in one merge each.
 
-Both keep every entry of the union pattern, also where a sum cancels to an exact zero: a
-factorisation works on the pattern, and the block form stores such zeros anyway.
+The sum drops entries that are exactly zero, as scipy's does: a factorisation's ordering
+works on the pattern, and a single-precision factor of a barely definite K - sigma M can break
+down or not with the pattern (two cancelled entries of a test bar made the difference). The
+block form stores the zeros of partly filled blocks, as scipy's conversion does.
 """
 
 from __future__ import annotations
@@ -67,7 +69,8 @@ def _sorted_csr(A: sp.spmatrix) -> sp.csr_matrix:
 
 
 def linear_combination(A: sp.spmatrix, B: sp.spmatrix, beta: float) -> sp.csr_matrix:
-    """A + beta B in CSR with sorted columns, on the union of the two patterns (float64)."""
+    """A + beta B in CSR with sorted columns (float64), without entries that are exactly zero
+    (scipy's A + beta * B, which takes about seven times as long at 1.1 M DOF)."""
     if A.shape != B.shape:
         raise ValueError(f"shapes {A.shape} and {B.shape} differ")
     A, B = _sorted_csr(A), _sorted_csr(B)
@@ -83,6 +86,8 @@ def linear_combination(A: sp.spmatrix, B: sp.spmatrix, beta: float) -> sp.csr_ma
         indptr = indptr.astype(np.int32)
     out = sp.csr_matrix((data, indices, indptr), shape=A.shape)
     out.has_sorted_indices = True
+    if not np.all(data):
+        out.eliminate_zeros()
     return out
 
 

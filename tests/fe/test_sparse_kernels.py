@@ -23,17 +23,20 @@ def _random_csr(rng: np.random.Generator, n: int, density: float, unsorted: bool
 
 @settings(max_examples=40, deadline=None)
 @given(st.integers(1, 40), st.floats(0.0, 0.6), st.floats(-1e3, 1e3), st.integers(0, 2**32 - 1), st.booleans())
-def test_linear_combination_is_scipys_sum_on_the_union_pattern(n, density, beta, seed, unsorted):
+def test_linear_combination_is_scipys_sum(n, density, beta, seed, unsorted):
     rng = np.random.default_rng(seed)
     A, B = _random_csr(rng, n, density, unsorted), _random_csr(rng, n, density / 2)
+    if A.nnz and B.nnz and rng.uniform() < 0.5:  # an entry that cancels exactly
+        i, j = B.nonzero()[0][0], B.nonzero()[1][0]
+        A = sp.csr_matrix(A + sp.csr_matrix(([-beta * B[i, j] - A[i, j]], ([i], [j])), shape=A.shape))
     C = linear_combination(A, B, beta)
-    np.testing.assert_allclose(C.toarray(), A.toarray() + beta * B.toarray(), rtol=1e-15, atol=1e-300)
-    union = (A != 0).astype(int) + (B != 0).astype(int)
-    assert C.nnz == union.nnz  # every entry of either pattern, cancelled sums included
-    assert C.has_sorted_indices and np.all(np.diff(C.indices[C.indptr[0]:C.indptr[1]]) > 0)
-    C.has_sorted_indices = False
-    C.sort_indices()
-    np.testing.assert_array_equal(C.toarray(), (A + beta * B).toarray() * (union.toarray() > 0))
+    expected = (A + beta * B).tocsr()
+    expected.sort_indices()
+    # the same pattern as scipy's sum (exact zeros dropped), sorted, and the same values
+    np.testing.assert_array_equal(C.indptr, expected.indptr)
+    np.testing.assert_array_equal(C.indices, expected.indices)
+    np.testing.assert_allclose(C.data, expected.data, rtol=1e-15, atol=0)
+    assert C.has_sorted_indices and np.all(C.data != 0)
 
 
 def test_linear_combination_refuses_different_shapes():
