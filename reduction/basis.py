@@ -83,6 +83,13 @@ def canonical_signs(X: np.ndarray, rows: int = 65536) -> np.ndarray:
     return X
 
 
+def check_rigid_count(n_rigid: int, expected_rigid: int | None) -> None:
+    """A :class:`SolverError` where a reduced basis has another number of rigid-body modes than
+    ``expected_rigid`` (None: any number)."""
+    if expected_rigid is not None and n_rigid != expected_rigid:
+        raise SolverError(f"the reduced basis has {n_rigid} rigid-body modes instead of {expected_rigid}")
+
+
 def orthogonalise(
     Phi: np.ndarray,
     K: sp.spmatrix,
@@ -126,8 +133,7 @@ def orthogonalise(
     n_rigid = int(rigid.sum())
     if not np.all(rigid[:n_rigid]):
         raise SolverError("negative stiffness in the reduced model: K is not positive semi-definite")
-    if expected_rigid is not None and n_rigid != expected_rigid:
-        raise SolverError(f"the reduced basis has {n_rigid} rigid-body modes instead of {expected_rigid}")
+    check_rigid_count(n_rigid, expected_rigid)
     vals[:n_rigid] = 0.0
     canonical_signs(vectors)
     return ReducedBasis(vectors, vals, n_rigid, method, int((~keep).sum()), dependence_tolerance, retained_hz)

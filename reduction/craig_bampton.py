@@ -22,7 +22,7 @@ from fe.solvers.eigen import STURM_GUARD, check_sturm_count, eigenvalues_below
 from wheelflex.errors import InputError, SolverError
 from wheelflex.threads import reproducible_dense_algebra
 
-from .basis import ReducedBasis, orthogonalise
+from .basis import ReducedBasis, check_rigid_count, orthogonalise
 
 
 def constraint_modes(K: sp.spmatrix, boundary: np.ndarray, solver: str | None = None,
@@ -129,8 +129,7 @@ def craig_bampton(
         # are then wrong in the directions the interface leaves free, so that the basis lacks
         # rigid motions. Six rigid motions are in any Craig-Bampton basis of a held free body.
         raise _not_held(f" (the basis has {basis.n_rigid} rigid-body modes instead of {expected_rigid})")
-    if expected_rigid is not None and basis.n_rigid != expected_rigid:
-        raise SolverError(f"the reduced basis has {basis.n_rigid} rigid-body modes instead of {expected_rigid}")
+    check_rigid_count(basis.n_rigid, expected_rigid)
     return basis
 
 

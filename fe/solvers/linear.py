@@ -75,25 +75,16 @@ def default_solver() -> str:
     return available_solvers()[0]
 
 
-def _upper_part(indptr: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Which stored entries of a compressed-row pattern lie on or above the diagonal (column >=
-    row; rows and columns in the pattern's own units, entries or blocks), and the row pointer of
-    those entries alone."""
-    n_rows = indptr.size - 1
-    rows = np.repeat(np.arange(n_rows, dtype=indices.dtype), np.diff(indptr))
-    keep = indices >= rows
-    counts = np.bincount(rows[keep], minlength=n_rows)
-    del rows
-    upper_indptr = np.zeros(n_rows + 1, dtype=np.int64)
-    np.cumsum(counts, out=upper_indptr[1:])
-    return keep, upper_indptr
-
-
 def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
     """The upper triangle (diagonal included) of a CSR matrix, without a COO detour."""
     A = A.tocsr()
     A.sort_indices()
-    keep, indptr = _upper_part(A.indptr, A.indices)
+    rows = np.repeat(np.arange(A.shape[0], dtype=A.indices.dtype), np.diff(A.indptr))
+    keep = A.indices >= rows
+    counts = np.bincount(rows[keep], minlength=A.shape[0])
+    del rows
+    indptr = np.zeros(A.shape[0] + 1, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
     out = sp.csr_matrix((A.data[keep], A.indices[keep], indptr), shape=A.shape)
     out.has_sorted_indices = True
     return out

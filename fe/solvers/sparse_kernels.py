@@ -92,10 +92,10 @@ def linear_combination(A: sp.spmatrix, B: sp.spmatrix, beta: float) -> sp.csr_ma
 
 
 @njit(cache=True, nogil=True)
-def _next_block(ptr, idx, row0, size, size_rows, pos, end):
+def _next_block(idx, size, pos, end):
     """The smallest block column at the rows' read positions (or -1 when all are done)."""
     best = -1
-    for r in range(size_rows):
+    for r in range(size):
         if pos[r] < end[r]:
             col = idx[pos[r]] // size
             if best < 0 or col < best:
@@ -115,7 +115,7 @@ def _block_counts(ptr, idx, size, counts_all, counts_upper):
         n_all = 0
         n_upper = 0
         while True:
-            col = _next_block(ptr, idx, row0, size, size, pos, end)
+            col = _next_block(idx, size, pos, end)
             if col < 0:
                 break
             n_all += 1
@@ -140,7 +140,7 @@ def _upper_blocks(ptr, idx, val, size, block_ptr, block_idx, blocks):
             end[r] = ptr[row0 + r + 1]
         k = block_ptr[block_row]
         while True:
-            col = _next_block(ptr, idx, row0, size, size, pos, end)
+            col = _next_block(idx, size, pos, end)
             if col < 0:
                 break
             upper = col >= block_row
