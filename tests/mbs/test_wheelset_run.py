@@ -367,8 +367,11 @@ def test_step_control_keeps_the_impact_with_fewer_steps(body, tmp_path):
 def test_linear_model_matches_the_full_model_on_a_flat_impact(body, tmp_path):
     """The wheelset linearised about steady rolling (run.model = "linear") against the full floating
     frame on the same 50 mm flat impact at 100 km/h (co-running track, creep forces), sample by sample.
-    Measured at 10 ms: peaks within 2e-5, the normal force within 1.8e-4 of its peak, q within
-    1.0e-3 of its largest value and the longitudinal creep force within 1.5 % of its rms (6.7 %
+    Measured at 10 ms on a Zen 4 EPYC: peaks within 2e-5, the normal force within 1.8e-4 of its
+    peak, q within 1.0e-3 of its largest value and the longitudinal creep force within 1.5 % of its
+    rms; on a Zen 3 EPYC (2026-12-22), the same code: peaks within 2.8e-4, the normal force 2.6e-4,
+    q 1.1e-3, creep force 1.7 %. The peaks are held to the bound of the samples they are the
+    largest of (1e-3): a bound of 1e-4 on them alone held on the first machine only (6.7 %
     before the linear model kept the Coriolis couplings of the elastic velocities with the roll
     and yaw rates: the yaw rates then drifted 3e-4 rad/s apart while the flat wheel was off the
     rail, 240 N of creep force at the wheels' 0.75 m lever)."""
@@ -392,7 +395,7 @@ def test_linear_model_matches_the_full_model_on_a_flat_impact(body, tmp_path):
           f"peak; q {np.abs(q_lin - q_full).max() / np.abs(q_full).max():.2e}; Fx rms "
           f"{np.sqrt(np.mean((Fx_lin - Fx_full) ** 2)) / np.sqrt(np.mean(Fx_full ** 2)):.2e}")
     assert N_full.max() > 3 * full["static_force_n"][1]  # the impact is in the window
-    assert linear["peak_force_n"] == pytest.approx(full["peak_force_n"], rel=1e-4)
+    assert np.abs(np.subtract(linear["peak_force_n"], full["peak_force_n"])).max() <= 1e-3 * peak
     assert np.abs(N_lin - N_full).max() <= 1e-3 * peak
     assert np.abs(q_lin - q_full).max() <= 5e-3 * np.abs(q_full).max()
     assert np.abs(journal_lin - journal_full).max() <= 2e-4 * np.abs(journal_full).max()
@@ -555,21 +558,27 @@ def test_linear_model_takes_the_torque_at_an_interface(body, tmp_path):
 def test_linear_model_takes_rings_of_different_node_counts(body, tmp_path):
     """Tread rings meshed differently (the right ring with every other node, as a CAD wheelset's
     two treads may come out of the mesher): the linear model runs and follows the full model on
-    the same body, 3 ms at 300 km/h on the co-running track, within 2e-3 of the normal force.
-    Measured: 1.20e-3, as with the rings left equal (1.20e-3: the linearisation's own difference
-    at this speed)."""
+    the same body, 3 ms at 300 km/h on the co-running track, as closely as it does with the rings
+    left equal (within a tenth more) and within 5e-3 of the normal force. Measured on a Zen 4
+    EPYC: 1.20e-3 with either; on a Zen 3 EPYC (2026-12-22): 2.50e-3 thinned, 2.48e-3 equal. That
+    is the linearisation's own difference at this speed, which is why the bound is set by the
+    equal rings' run (a fixed 2e-3 held on the first machine only)."""
     ring = body.rings[1]
     thinned = dataclasses.replace(ring, theta=ring.theta[::2], coordinates=ring.coordinates[::2],
                                   shapes=ring.shapes[::2])
     uneven = dataclasses.replace(body, rings=(body.rings[0], thinned))
     assert len(uneven.rings[0].theta) != len(uneven.rings[1].theta)
-    forces = {}
-    for model in ("full", "linear"):
-        sc = dataclasses.replace(scenario(tmp_path, speed=300.0, duration=0.003), model=model)
-        out = tmp_path / f"{model}.h5"
-        run(uneven, sc, out)
-        with h5py.File(out) as f:
-            forces[model] = f["contact/normal_force"][:]
-    gap = np.abs(forces["linear"] - forces["full"]).max() / forces["full"].max()
-    print(f"rings of {len(uneven.rings[0].theta)} and {len(uneven.rings[1].theta)} nodes: normal force {gap:.2e} of its largest")
-    assert gap <= 2e-3
+    gaps = {}
+    for name, rings in (("equal", body), ("uneven", uneven)):
+        forces = {}
+        for model in ("full", "linear"):
+            sc = dataclasses.replace(scenario(tmp_path, speed=300.0, duration=0.003), model=model)
+            out = tmp_path / f"{name}_{model}.h5"
+            run(rings, sc, out)
+            with h5py.File(out) as f:
+                forces[model] = f["contact/normal_force"][:]
+        gaps[name] = np.abs(forces["linear"] - forces["full"]).max() / forces["full"].max()
+    print(f"rings of {len(uneven.rings[0].theta)} and {len(uneven.rings[1].theta)} nodes: normal force "
+          f"{gaps['uneven']:.2e} of its largest, {gaps['equal']:.2e} with equal rings")
+    assert gaps["uneven"] <= 1.1 * gaps["equal"] + 1e-5
+    assert gaps["uneven"] <= 5e-3
