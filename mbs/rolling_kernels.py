@@ -483,9 +483,30 @@ def _solve_columns(J, B):
 
 @njit(cache=True)
 def _solve_small(J, b):
-    """x with J x = b (b (k,)), see :func:`_solve_columns`."""
-    x, ok = _solve_columns(J, b.reshape(b.size, 1))
-    return b, ok
+    """x with J x = b (b (k,)) as :func:`_solve_columns` (the same guard, no pivoting), J and b
+    overwritten; (x, False) for a singular J. Written for one right-hand side: Newton's solve,
+    twice a step, took 1100 cycles through the general one and its loop over the columns of B."""
+    k = J.shape[0]
+    for col in range(k):
+        pivot = J[col, col]
+        largest = 0.0
+        for j in range(col, k):
+            largest = max(largest, abs(J[col, j]))
+        if not abs(pivot) > 1e-3 * largest:
+            return b, False
+        inverse = 1.0 / pivot
+        for row in range(col + 1, k):
+            f = J[row, col] * inverse
+            if f != 0.0:
+                for j in range(col + 1, k):
+                    J[row, j] -= f * J[col, j]
+                b[row] -= f * b[col]
+    for row in range(k - 1, -1, -1):
+        acc = b[row]
+        for j in range(row + 1, k):
+            acc -= J[row, j] * b[j]
+        b[row] = acc / J[row, row]
+    return b, True
 
 
 @njit(cache=True, fastmath=True)
@@ -544,7 +565,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     P, condensed = np.zeros((kl, kl)), np.zeros((kl, 1 + kn))
     Zun, Zwn, un0, wn0 = np.zeros((kn, kn)), np.zeros((kn, kn)), np.zeros(kn), np.zeros(kn)
     u, w = np.zeros(kn), np.zeros(kn)
-    law, Gu, Gw, J, dg = np.zeros(kn), np.zeros((kn, kn)), np.zeros((kn, kn)), np.zeros((kn, kn)), np.zeros((kn, 1))
+    law, Gu, Gw, J, dg = np.zeros(kn), np.zeros((kn, kn)), np.zeros((kn, kn)), np.zeros((kn, kn)), np.zeros(kn)
     dgl = np.zeros(kl)
     T, dT, dTdN = np.zeros(3), np.zeros((3, 3)), np.zeros(3)
     readings = np.zeros((nc, 10))
@@ -658,7 +679,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             J[:] = 0.0
             for i in range(kn):
                 J[i, i] = 1.0
-                dg[i, 0] = law[i] - g[i]
+                dg[i] = law[i] - g[i]
                 for p in range(kn):
                     du, dw = Gu[i, p], Gw[i, p]
                     if du != 0.0:
@@ -667,17 +688,17 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
                     if dw != 0.0:
                         for j in range(kn):
                             J[i, j] -= dw * Zwn[p, j]
-            dg, ok_solve = _solve_columns(J, dg)
+            dg, ok_solve = _solve_small(J, dg)
             if not ok_solve:
                 return records, iterations, step
             for i in range(kn):
-                g[i] += dg[i, 0]
+                g[i] += dg[i]
             for i in range(kl):
                 acc = condensed[i, 0]
                 acc_d = 0.0
                 for col in range(kn):
                     acc += condensed[i, 1 + col] * g[col]
-                    acc_d += condensed[i, 1 + col] * dg[col, 0]
+                    acc_d += condensed[i, 1 + col] * dg[col]
                 g[kn + i] = acc
                 dgl[i] = acc_d
             scale = 0.0
@@ -688,7 +709,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             # estimate ρ/(1 − ρ) |δ_i| of the corrections still to come (as DASSL's Newton test)
             size = 0.0
             for i in range(k):
-                correction = dg[i, 0] if i < kn else dgl[i - kn]
+                correction = dg[i] if i < kn else dgl[i - kn]
                 size = max(size, abs(correction) / (rtol * (abs(g[i]) + 1e-3 * scale) + 1e-9))
             factor = 1.0
             if it > 0:
