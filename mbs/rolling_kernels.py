@@ -289,6 +289,112 @@ def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journ
 
 
 @njit(cache=True, fastmath=True)
+def _gram_times_rows(GT, Ca, HT, H):
+    """H = G C_applyᵀ (a, k) from Gᵀ (a, a) and C_apply (k, a), through Hᵀ (k, a): each row of Hᵀ
+    is a sum of the few rows of Gᵀ that its row of C_apply picks, contiguous (summing down the
+    columns of G into the columns of H took three times as long)."""
+    k, a = Ca.shape
+    for col in range(k):
+        for p in range(a):
+            HT[col, p] = 0.0
+        for q in range(a):
+            cq = Ca[col, q]
+            if cq != 0.0:
+                for p in range(a):
+                    HT[col, p] += cq * GT[q, p]
+    for p in range(a):
+        for col in range(k):
+            H[p, col] = HT[col, p]
+
+
+@njit(cache=True, fastmath=True)
+def _rows_times(C, Ct, H, eX, eA, eV, w_const, cx, cv, Zu, Zw, u0, wv0):
+    """Zu = h²β' C H, Zw = hγ C H + h²β' C̃ H (k, k) and the rows' free positions u₀ and
+    velocities w₀ (k,) from the pieces' products eX, eA, eV (a,): C and C̃ (k, a) have a few
+    non-zeros a row, H = G_a C_applyᵀ (a, k). Compiled apart from the step, with fastmath: its
+    short sums then vectorise."""
+    k, a = C.shape
+    Zu[:] = 0.0
+    Zw[:] = 0.0
+    for row in range(k):
+        acc_x = acc_a = acc_v = acc_tx = acc_ta = 0.0
+        for p in range(a):
+            cp, ctp = C[row, p], Ct[row, p]
+            if cp != 0.0:
+                acc_x += cp * eX[p]
+                acc_a += cp * eA[p]
+                acc_v += cp * eV[p]
+                for col in range(k):
+                    Zu[row, col] += cp * H[p, col]
+            if ctp != 0.0:
+                acc_tx += ctp * eX[p]
+                acc_ta += ctp * eA[p]
+                for col in range(k):
+                    Zw[row, col] += ctp * H[p, col]
+        u0[row] = acc_x + cx * acc_a
+        wv0[row] = acc_v + acc_tx + w_const[row] + cv * acc_a + cx * acc_ta
+    for row in range(k):
+        for col in range(k):
+            Zw[row, col] = cv * Zu[row, col] + cx * Zw[row, col]
+            Zu[row, col] *= cx
+
+
+@njit(cache=True, fastmath=True)
+def _linear_rows_system(kn, b, bu, bw, u0, wv0, Zu, Zw, P, condensed):
+    """The linear rows' (after the first kn) forces g_L = b + β_u u_L + β_w w_L with u = u₀ + Zu g,
+    w = w₀ + Zw g as the system P g_L = condensed [1, g_N]: P = I − β_u Zu_LL − β_w Zw_LL
+    (kl, kl), condensed = [b + β_u u₀_L + β_w w₀_L, β_u Zu_LN + β_w Zw_LN] (kl, 1 + kn)."""
+    kl = P.shape[0]
+    k = kn + kl
+    for i in range(kl):
+        r = kn + i
+        condensed[i, 0] = b[i] + bu[i] * u0[r] + bw[i] * wv0[r]
+        for col in range(kn):
+            condensed[i, 1 + col] = bu[i] * Zu[r, col] + bw[i] * Zw[r, col]
+        for col in range(kn, k):
+            P[i, col - kn] = -(bu[i] * Zu[r, col] + bw[i] * Zw[r, col])
+        P[i, i] += 1.0
+
+
+@njit(cache=True, fastmath=True)
+def _condense_linear_rows(kn, u0, wv0, Zu, Zw, condensed, un0, wn0, Zun, Zwn):
+    """The contacts' rows with the linear rows' forces g_L = e + F g_N (condensed = [e, F] (kl,
+    1 + kn)) put in: u_N = un₀ + Zun g_N, w_N = wn₀ + Zwn g_N (kn,), (kn, kn)."""
+    kl = condensed.shape[0]
+    for i in range(kn):
+        un0[i], wn0[i] = u0[i], wv0[i]
+        for col in range(kn):
+            Zun[i, col], Zwn[i, col] = Zu[i, col], Zw[i, col]
+        for j in range(kl):
+            zu, zw = Zu[i, kn + j], Zw[i, kn + j]
+            un0[i] += zu * condensed[j, 0]
+            wn0[i] += zw * condensed[j, 0]
+            for col in range(kn):
+                Zun[i, col] += zu * condensed[j, 1 + col]
+                Zwn[i, col] += zw * condensed[j, 1 + col]
+
+
+@njit(cache=True, fastmath=True)
+def _newton_system(law, g, Gu, Gw, Zun, Zwn, J, dg):
+    """Newton's matrix J = I − Φ_u Zun − Φ_w Zwn and residual Φ − g of the contacts' rows, over
+    the few non-zero law derivatives Φ_u = Gu, Φ_w = Gw (kn, kn)."""
+    kn = J.shape[0]
+    for i in range(kn):
+        for j in range(kn):
+            J[i, j] = 0.0
+        J[i, i] = 1.0
+        dg[i] = law[i] - g[i]
+        for p in range(kn):
+            du, dw = Gu[i, p], Gw[i, p]
+            if du != 0.0:
+                for j in range(kn):
+                    J[i, j] -= du * Zun[p, j]
+            if dw != 0.0:
+                for j in range(kn):
+                    J[i, j] -= dw * Zwn[p, j]
+
+
+@njit(cache=True, fastmath=True)
 def piece_dots(ids, X, A, V, m, nz, piece_shapes, eX, eA, eV):
     """Eᵀ X, Eᵀ A, Eᵀ V (a,) over the active pieces, in one pass over each piece: rigid pieces read
     their coordinate, elastic ones dot their shape (piece_shapes (pieces − 6 − n_z, m)) with the
@@ -557,8 +663,8 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     C, Ct, Ca = np.zeros((k, a)), np.zeros((k, a)), np.zeros((k, a))
     w_const, thetas, levers = np.zeros(k), np.zeros(nc), np.zeros((nj, 3))
     eX, eA, eV = np.zeros(a), np.zeros(a), np.zeros(a)
-    H, Zu, Zw = np.zeros((a, k)), np.zeros((k, k)), np.zeros((k, k))
-    G, gathered = np.zeros((a, a)), np.full(a, -1, dtype=np.int64)
+    H, HT, Zu, Zw = np.zeros((a, k)), np.zeros((k, a)), np.zeros((k, k)), np.zeros((k, k))
+    GT, gathered = np.zeros((a, a)), np.full(a, -1, dtype=np.int64)  # G_a transposed
     g_back, history = np.zeros((2, kn)), 0  # the contacts' forces of the last two steps
     u0, wv0 = np.zeros(k), np.zeros(k)
     b_l, bu_l, bw_l = np.zeros(kl), np.zeros(kl), np.zeros(kl)
@@ -586,8 +692,8 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
         fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, Ca,
                         w_const, thetas, levers)
         piece_dots(ids, predicted[n:], A0, predicted[:n], m, nz, piece_shapes, eX, eA, eV)
-        # G_a = E_aᵀ S⁻¹ E_a gathered from the table only when the active pieces change (a contact
-        # passing a ring node: every few steps), then H = G_a C_applyᵀ, Z = C H and Z̃ = C̃ H
+        # G_a = E_aᵀ S⁻¹ E_a gathered (transposed) from the table only when the active pieces change
+        # (a contact passing a ring node: every few steps), then H = G_a C_applyᵀ, Z = C H and Z̃ = C̃ H
         changed = False
         for p in range(a):
             changed = changed or ids[p] != gathered[p]
@@ -595,65 +701,18 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             for p in range(a):
                 gathered[p] = ids[p]
                 for q in range(a):
-                    G[p, q] = piece_gram[ids[p], ids[q]]
-        H[:] = 0.0
-        for col in range(k):
-            for q in range(a):
-                cq = Ca[col, q]
-                if cq != 0.0:
-                    for p in range(a):
-                        H[p, col] += G[p, q] * cq
-        Zu[:] = 0.0
-        Zw[:] = 0.0
-        for row in range(k):
-            acc_x = acc_a = acc_v = acc_tx = acc_ta = 0.0
-            for p in range(a):
-                cp, ctp = C[row, p], Ct[row, p]
-                if cp != 0.0:
-                    acc_x += cp * eX[p]
-                    acc_a += cp * eA[p]
-                    acc_v += cp * eV[p]
-                    for col in range(k):
-                        Zu[row, col] += cp * H[p, col]
-                if ctp != 0.0:
-                    acc_tx += ctp * eX[p]
-                    acc_ta += ctp * eA[p]
-                    for col in range(k):
-                        Zw[row, col] += ctp * H[p, col]
-            u0[row] = acc_x + cx * acc_a
-            wv0[row] = acc_v + acc_tx + w_const[row] + cv * acc_a + cx * acc_ta
-        for row in range(k):
-            for col in range(k):
-                Zw[row, col] = cv * Zu[row, col] + cx * Zw[row, col]
-                Zu[row, col] *= cx
+                    GT[q, p] = piece_gram[ids[p], ids[q]]
+        _gram_times_rows(GT, Ca, HT, H)
+        _rows_times(C, Ct, H, eX, eA, eV, w_const, cx, cv, Zu, Zw, u0, wv0)
         # u = u₀ + Zu g, w = w₀ + Zw g. The linear rows' forces g_L = b + β_u u_L + β_w w_L solve
         # (I − P_LL) g_L = c + P_LN g_N with P = β_u Zu_L + β_w Zw_L: g_L = e + F g_N, and the
         # contacts' rows see u_N = u₀_N + Zu_NL e + (Zu_NN + Zu_NL F) g_N (w alike)
         linear_laws(t, journal, levers, anchor_velocity, b_l, bu_l, bw_l)
-        for i in range(kl):
-            r = kn + i
-            condensed[i, 0] = b_l[i] + bu_l[i] * u0[r] + bw_l[i] * wv0[r]
-            for col in range(k):
-                value = bu_l[i] * Zu[r, col] + bw_l[i] * Zw[r, col]
-                if col < kn:
-                    condensed[i, 1 + col] = value
-                else:
-                    P[i, col - kn] = -value
-            P[i, i] += 1.0
+        _linear_rows_system(kn, b_l, bu_l, bw_l, u0, wv0, Zu, Zw, P, condensed)
         condensed, ok_solve = _solve_columns(P, condensed)
         if not ok_solve:
             return records, iterations, step
-        for i in range(kn):
-            un0[i], wn0[i] = u0[i], wv0[i]
-            for col in range(kn):
-                Zun[i, col], Zwn[i, col] = Zu[i, col], Zw[i, col]
-            for j in range(kl):
-                zu, zw = Zu[i, kn + j], Zw[i, kn + j]
-                un0[i] += zu * condensed[j, 0]
-                wn0[i] += zw * condensed[j, 0]
-                for col in range(kn):
-                    Zun[i, col] += zu * condensed[j, 1 + col]
-                    Zwn[i, col] += zw * condensed[j, 1 + col]
+        _condense_linear_rows(kn, u0, wv0, Zu, Zw, condensed, un0, wn0, Zun, Zwn)
         # the contacts' forces start from their quadratic extrapolation over the last three steps:
         # in smooth rolling it is within the Newton tolerance, and one iteration does
         for i in range(kn):
@@ -676,18 +735,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on,
                          speed, law, Gu, Gw, readings, T, dT, dTdN)
             # J = I − Φ_u Zu − Φ_w Zw, over the few non-zero law derivatives
-            J[:] = 0.0
-            for i in range(kn):
-                J[i, i] = 1.0
-                dg[i] = law[i] - g[i]
-                for p in range(kn):
-                    du, dw = Gu[i, p], Gw[i, p]
-                    if du != 0.0:
-                        for j in range(kn):
-                            J[i, j] -= du * Zun[p, j]
-                    if dw != 0.0:
-                        for j in range(kn):
-                            J[i, j] -= dw * Zwn[p, j]
+            _newton_system(law, g, Gu, Gw, Zun, Zwn, J, dg)
             dg, ok_solve = _solve_small(J, dg)
             if not ok_solve:
                 return records, iterations, step
