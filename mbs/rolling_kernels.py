@@ -551,6 +551,29 @@ def _free_response(response, predicted, out):
 
 
 @njit(cache=True)
+def _factor(J):
+    """J = L U in place (L unit lower triangular, its multipliers stored below the diagonal),
+    without pivoting; False where a pivot is below 1e-3 of the largest entry left in its row
+    (refused rather than trusted)."""
+    k = J.shape[0]
+    for col in range(k):
+        largest = 0.0
+        for j in range(col, k):
+            largest = max(largest, abs(J[col, j]))
+        pivot = J[col, col]
+        if not abs(pivot) > 1e-3 * largest:
+            return False
+        inverse = 1.0 / pivot
+        for row in range(col + 1, k):
+            f = J[row, col] * inverse
+            J[row, col] = f
+            if f != 0.0:
+                for j in range(col + 1, k):
+                    J[row, j] -= f * J[col, j]
+    return True
+
+
+@njit(cache=True)
 def _solve_columns(J, B):
     """X with J X = B (B (k, r)) by Gaussian elimination, J and B overwritten; (X, False) for a
     singular J.
@@ -561,22 +584,15 @@ def _solve_columns(J, B):
     Compiled without fastmath: on these short rows its vectorised loops made it twice as slow."""
     k = J.shape[0]
     r = B.shape[1]
-    for col in range(k):
-        pivot = J[col, col]
-        largest = 0.0
-        for j in range(col, k):
-            largest = max(largest, abs(J[col, j]))
-        if not abs(pivot) > 1e-3 * largest:
-            return B, False
-        inverse = 1.0 / pivot
-        for row in range(col + 1, k):
-            f = J[row, col] * inverse
+    if not _factor(J):
+        return B, False
+    for row in range(k):  # by rows of B, which are contiguous
+        for j in range(row):
+            f = J[row, j]
             if f != 0.0:
-                for j in range(col + 1, k):
-                    J[row, j] -= f * J[col, j]
-                for j in range(r):
-                    B[row, j] -= f * B[col, j]
-    for row in range(k - 1, -1, -1):  # by rows of B, which are contiguous
+                for c in range(r):
+                    B[row, c] -= f * B[j, c]
+    for row in range(k - 1, -1, -1):
         for j in range(row + 1, k):
             f = J[row, j]
             for c in range(r):
@@ -593,20 +609,13 @@ def _solve_small(J, b):
     overwritten; (x, False) for a singular J. Written for one right-hand side: Newton's solve,
     twice a step, took 1100 cycles through the general one and its loop over the columns of B."""
     k = J.shape[0]
-    for col in range(k):
-        pivot = J[col, col]
-        largest = 0.0
-        for j in range(col, k):
-            largest = max(largest, abs(J[col, j]))
-        if not abs(pivot) > 1e-3 * largest:
-            return b, False
-        inverse = 1.0 / pivot
-        for row in range(col + 1, k):
-            f = J[row, col] * inverse
-            if f != 0.0:
-                for j in range(col + 1, k):
-                    J[row, j] -= f * J[col, j]
-                b[row] -= f * b[col]
+    if not _factor(J):
+        return b, False
+    for row in range(k):
+        acc = b[row]
+        for j in range(row):
+            acc -= J[row, j] * b[j]
+        b[row] = acc
     for row in range(k - 1, -1, -1):
         acc = b[row]
         for j in range(row + 1, k):
