@@ -291,8 +291,8 @@ def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journ
 @njit(cache=True, fastmath=True)
 def _gram_times_rows(GT, Ca, HT, H):
     """H = G C_applyᵀ (a, k) from Gᵀ (a, a) and C_apply (k, a), through Hᵀ (k, a): each row of Hᵀ
-    is a sum of the few rows of Gᵀ that its row of C_apply picks, contiguous (summing down the
-    columns of G into the columns of H took three times as long)."""
+    is a sum of the few rows of Gᵀ that its row of C_apply picks, read and written contiguously
+    (summing down the columns of G into the columns of H strode through both)."""
     k, a = Ca.shape
     for col in range(k):
         for p in range(a):
@@ -311,8 +311,8 @@ def _gram_times_rows(GT, Ca, HT, H):
 def _rows_times(C, Ct, H, eX, eA, eV, w_const, cx, cv, Zu, Zw, u0, wv0):
     """Zu = h²β' C H, Zw = hγ C H + h²β' C̃ H (k, k) and the rows' free positions u₀ and
     velocities w₀ (k,) from the pieces' products eX, eA, eV (a,): C and C̃ (k, a) have a few
-    non-zeros a row, H = G_a C_applyᵀ (a, k). Compiled apart from the step, with fastmath: its
-    short sums then vectorise."""
+    non-zeros a row, H = G_a C_applyᵀ (a, k). Compiled apart from the step, with fastmath, as
+    the condensation and Newton's matrix below: the three together took 6.5 % off the step."""
     k, a = C.shape
     Zu[:] = 0.0
     Zw[:] = 0.0
