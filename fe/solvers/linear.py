@@ -22,6 +22,9 @@ per cent (relative residual 0.03 for K + (2 pi 20 Hz)^2 M), so it serves as a pr
 as the operator of a search whose results are then made exact with the true matrices
 (:func:`fe.solvers.refinement.rayleigh_ritz_refinement`), never as a plain solver. Given float32
 right-hand sides it answers in float32, so such a search need not hold double blocks.
+A double-precision positive definite factor is checked at once by solving for a known random
+solution (:func:`check_definite`): a singular matrix whose zero pivots rounding made positive would
+otherwise go through, and answer every solve with noise.
 Without MKL (not x86_64), scipy's SuperLU with a symmetric ordering is used.
 """
 
@@ -101,6 +104,38 @@ def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
 REPRODUCIBLE_RHS_MULTIPLE = 8
 
 
+#: A factor that cannot give back a known solution y of A x = A y to better than this (relative)
+#: is refused as singular to working precision. Cholesky meets the exact zero pivots of a
+#: singular matrix (a free body's K, a mechanism) as rounding noise, and PARDISO stops only where
+#: one of them comes out negative, so that a singular matrix can go through (once in a fresh test
+#: run: K of a free cylinder), and SuperLU, an LU, takes pivots of either sign. Measured on that
+#: cylinder (26 k DOF, Tet10), the error of the known solution: 11 of 150 congruent copies
+#: D K D of its singular K (D = diag(1 + 1e-9 r)) went through PARDISO, with errors of 46 to
+#: 4 500; against 5e-8 for K - sigma M at a free-free eigen solve's shift -(2 pi 1 Hz)^2, 5e-7 for
+#: K + 1e-11 diag K and 1e-2 for K + 1e-15 diag K. (The growth ||A^-1 b|| max(diag A) / ||b|| of a
+#: random b separates less: 4.4e15 and up for those copies, but already 5.4e11 for K held on the
+#: statically determinate support of a 437 k-DOF wheelset, which is sound.)
+SINGULAR_ERROR = 0.1
+#: the probe's seed: the same matrix gives the same verdict
+PROBE_SEED = 20261222
+
+
+def check_definite(factor: "Factorization", A: sp.spmatrix) -> float:
+    """Solve A x = A y for a random y with a (double-precision) factor of A and return the
+    relative error ||x - y|| / ||y||; a SolverError where it exceeds SINGULAR_ERROR or is not
+    finite (A singular to working precision). One product and one solve: at 1.1 M DOF about
+    1 s next to the factorisation's 40-50 s."""
+    y = np.random.default_rng(PROBE_SEED).standard_normal(A.shape[0])
+    x = factor.solve(A @ y)
+    error = float(np.linalg.norm(x - y) / np.linalg.norm(y))
+    if not error <= SINGULAR_ERROR:  # (NaN included)
+        raise SolverError(
+            "matrix is singular or not positive definite to working precision (its factor gave a "
+            f"known solution back {error:.1e} off, relative): a mechanism or an unconstrained part?"
+        )
+    return error
+
+
 #: DOFs per node block of the BSR form
 NODE_BLOCK = 3
 #: the BSR form is used where its blocks hold at most this many stored entries per entry of the
@@ -155,15 +190,27 @@ class PardisoFactorization:
         self.mtype = 2 if spd else -2
         self._factored = False
         U = upper_block_triangle(A)
+        blocked = False
         if U is not None:
             try:
                 self._factor(U, NODE_BLOCK)
-                return
+                blocked = True
             except SolverError:
                 # MKL's block form reports a singular matrix as error -13 where CSR says -4 (zero
                 # pivot): the CSR factorisation says what is wrong, or goes through
                 self.free()
-        self._factor(upper_triangle(A), 1)
+        del U
+        if not blocked:
+            self._factor(upper_triangle(A), 1)
+        #: the definiteness probe's error (check_definite), or None where it is not taken: an
+        #: indefinite factor, or a single-precision one (whose users check their own residuals)
+        self.probe_error = None
+        if spd and precision == "double":
+            try:
+                self.probe_error = check_definite(self, A)
+            except SolverError:
+                self.free()
+                raise
 
     def _factor(self, U: sp.spmatrix, block: int) -> None:
         """Analyse and factorise the upper (block) triangle U: CSR for ``block`` 1, else BSR."""
@@ -276,6 +323,7 @@ class SuperLUFactorization:
             )
         except RuntimeError as err:
             raise SolverError(f"matrix is singular ({err}): a mechanism or an unconstrained part?") from None
+        self.probe_error = check_definite(self, A) if spd else None
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         return self._lu.solve(np.asarray(b, dtype=np.float64))

@@ -8,7 +8,7 @@ from fe.mass_properties import mass_properties
 from fe.materials import STEEL
 from fe.solvers import Constraints, free_modes, solve_static
 from fe.solvers.constraints import dofs_of
-from fe.solvers.linear import available_solvers
+from fe.solvers.linear import available_solvers, factorize
 from wheelflex.errors import InputError, SolverError
 
 
@@ -72,6 +72,31 @@ def test_several_load_cases_at_once(cylinder_model):
 def test_unsupported_body_is_a_solver_error(cylinder_model):
     with pytest.raises(SolverError, match="singular|positive definite"):
         solve_static(cylinder_model.K, np.zeros(cylinder_model.K.shape[0]))
+
+
+def test_a_singular_matrix_is_refused_whatever_its_pivots(cylinder_model):
+    """A free body's K is singular, but rounding makes its zero pivots small numbers of either
+    sign: SuperLU (an LU) takes them all, and PARDISO's Cholesky those copies whose pivots all
+    came out positive (11 of 150 congruent copies D K D here; with this seed the 21st is the
+    first). The definiteness probe refuses each (their known solutions came back 2.8 to 4 500
+    off, SuperLU's 7.2), and lets K + 1e-11 diag K through."""
+    import scipy.sparse as sp
+
+    K = cylinder_model.K.tocsr()
+    with pytest.raises(SolverError, match="singular or not positive definite to working precision"):
+        factorize(K, spd=True, solver="superlu")
+    if "pardiso" in available_solvers():
+        rng = np.random.default_rng(3)
+        for _ in range(40):  # until one passes PARDISO's own pivot test
+            D = sp.diags(1.0 + 1e-9 * rng.standard_normal(K.shape[0]))
+            copy = (D @ K @ D).tocsr()
+            with pytest.raises(SolverError, match="singular or not positive definite") as refused:
+                factorize(0.5 * (copy + copy.T), spd=True, solver="pardiso")
+            if "working precision" in str(refused.value):
+                break
+    for solver in available_solvers():
+        factor = factorize((K + 1e-11 * sp.diags(K.diagonal())).tocsr(), spd=True, solver=solver)
+        assert factor.probe_error < 1e-5
 
 
 def test_bad_constraints_are_input_errors(cylinder_model):
