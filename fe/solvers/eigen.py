@@ -14,10 +14,11 @@ of a double one, with its basis, M's product and the solves in single precision 
 operator's own error, a few per cent, is far above single rounding; at 1.1 M DOF this took the
 search's orthogonalisation from 65 to 35 s and its peak from 10.8 to 9.1 GiB), and
 :func:`fe.solvers.refinement.rayleigh_ritz_refinement` then makes the pairs exact with the true
-K and M (Davidson steps until no eigenvalue moves by more than 1e-5; the frequencies then agree with a double-precision solve to about 1e-9, while the vectors keep a
-relative residual ||K phi - omega^2 M phi|| / ||K phi|| of about 5e-6 against 1.6e-8 for the double
-solve, measured on the test cylinder (up to 8.6e-4 for the worst of 60 modes at 1.1 M DOF): enough for a reduction basis, which is orthogonalised again,
-not for residual-sensitive uses, which should ask for 'double'). The single factor needs a
+K and M (Davidson steps until no eigenvalue moves by more than 1e-4; the frequencies then agree
+with a double-precision solve to about 1e-9, within 1e-8 at worst, while the vectors keep a
+relative residual ||K phi - omega^2 M phi|| / ||K phi|| of 5e-6 to 2e-5 against 1.6e-8 for the
+double solve, measured on the test cylinder (up to 1.1e-3 for the worst of 60 modes at 1.1 M
+DOF): enough for a reduction basis, which is orthogonalised again, not for residual-sensitive uses, which should ask for 'double'). The single factor needs a
 better-conditioned matrix, so its shift is at least MIXED_SHIFT_SCALE * mean(diag K / diag M)
 below zero (about 30 Hz for a steel wheelset at 1 M DOF). The refined pairs' relative residuals
 are then checked against MIXED_RESIDUAL_LIMIT (from the products of the last refinement step, so
@@ -61,10 +62,19 @@ RIGID_TOLERANCE = 1e-9
 MIXED_SHIFT_SCALE = 1e-8
 #: mixed precision: Lanczos residual tolerance on the approximate operator (refinement does the rest)
 MIXED_LANCZOS_TOL = 1e-4
+#: mixed precision: right-hand sides per block of the search. PARDISO's solve pads a block to a
+#: multiple of 8 columns anyway (fe.solvers.linear.REPRODUCIBLE_RHS_MULTIPLE), so 12 costs as
+#: much per block as 16. Measured at 1.1 M DOF, one process each, alternated: 16 took 240 solves
+#: in 15 blocks where 12 took 216 in 18 (the search), and its first refinement step moves the
+#: eigenvalues by 2.7e-5 against 9.4e-6 (see MIXED_REFINEMENT_TOL)
+MIXED_BLOCK_SIZE = 16
 #: mixed precision: largest relative eigenvalue change in the last refinement step. The first step
-#: moves the eigenvalues by the error of the first projection (2e-6 at 1.1 M DOF), and what is left
-#: after it is far smaller (7e-10 at 1.1 M DOF, 1e-10 at 0.33 M, against a double-precision solve)
-MIXED_REFINEMENT_TOL = 1e-5
+#: moves the eigenvalues by the error of the first projection, and what it leaves is about 1e-4
+#: of that (the preconditioner's relative residual, a few 1e-2, squared). Measured at 1.1 M DOF:
+#: a first change of 2.7e-5 (Lanczos blocks of 16) left 1.7e-9, which a second step (22 s more)
+#: showed; 9.4e-6 (blocks of 12) left 7e-10; on the test cylinder 4.5e-7 left 5e-12. So a change
+#: of up to 1e-4 leaves the frequencies within about 1e-8 of the exact ones
+MIXED_REFINEMENT_TOL = 1e-4
 #: mixed precision: the refined pairs must have relative residuals ||K x - lambda M x|| / ||K x||
 #: below this, else the single-precision search is not trusted (the solve falls back to double
 #: precision, or fails where 'mixed' was asked for). Refinement stops on eigenvalue changes,
@@ -197,8 +207,8 @@ def _mixed_shift_invert(
     bar = counter("eigen solves", "solve", progress)
     try:
         # the search in single precision like its operator: half the basis memory and traffic
-        _, vecs, count = block_lanczos(factor.solve, M, k + guard, sigma, tol=MIXED_LANCZOS_TOL,
-                                       on_block=bar.update, deflate=deflate, timings=timings,
+        _, vecs, count = block_lanczos(factor.solve, M, k + guard, sigma, block_size=MIXED_BLOCK_SIZE,
+                                       tol=MIXED_LANCZOS_TOL, on_block=bar.update, deflate=deflate, timings=timings,
                                        max_dim=max_subspace, dtype=np.float32)
         vals, vecs, more, residuals = rayleigh_ritz_refinement(
             K, M, vecs, factor.solve, k, deflate, MIXED_REFINEMENT_TOL, zero_level=zero_level,

@@ -30,10 +30,11 @@ Without MKL (not x86_64), scipy's SuperLU with a symmetric ordering is used.
 
 from __future__ import annotations
 
-import os
-
 import ctypes
 import functools
+import glob
+import os
+import sys
 from typing import Protocol
 
 import numpy as np
@@ -61,10 +62,21 @@ def _mkl_pardiso():
         from pypardiso.pardiso_wrapper import PyPardisoSolver
     except ImportError:
         return None
+    # pypardiso finds mkl_rt and sets the ctypes signature; where the mkl wheel put it in this
+    # environment's lib, it is named, which spares pypardiso's search of the whole environment
+    # (find_library, then a recursive glob: 1.1-1.4 s, once per process)
+    named = "PYPARDISO_MKL_RT" in os.environ
+    if not named:
+        found = sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt.so*")), key=len)
+        if found:
+            os.environ["PYPARDISO_MKL_RT"] = found[0]
     try:
-        lib = PyPardisoSolver()._mkl_pardiso  # pypardiso finds mkl_rt and sets the ctypes signature
+        lib = PyPardisoSolver()._mkl_pardiso
     except (ImportError, OSError):
         return None
+    finally:
+        if not named:
+            os.environ.pop("PYPARDISO_MKL_RT", None)
     return lib
 
 

@@ -47,10 +47,11 @@ def _relative_residuals(KX: np.ndarray, MB: np.ndarray, MT: np.ndarray, old_part
                         new_part: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """||K x_i - theta_i M x_i|| / ||K x_i|| for X = B old_part + T new_part, from K X and the kept
     M B, M T (K X is overwritten by the residuals)."""
-    scale = np.maximum(np.linalg.norm(KX, axis=0), np.finfo(float).tiny)
+    # (column norms by einsum: no temporary of the block's size, 0.4 s each at 1.1 M x 70)
+    scale = np.maximum(np.sqrt(np.einsum("ij,ij->j", KX, KX)), np.finfo(float).tiny)
     tall_subtract(KX, MB, old_part * theta)
     tall_subtract(KX, MT, new_part * theta)
-    return np.linalg.norm(KX, axis=0) / scale
+    return np.sqrt(np.einsum("ij,ij->j", KX, KX)) / scale
 
 
 def rayleigh_ritz_refinement(
