@@ -3,8 +3,14 @@
 Why not ARPACK alone: ARPACK asks for one solve at a time, and with a sparse direct factor a block
 of right-hand sides costs 4-5x less per vector (measured here with PARDISO: 100 right-hand sides
 in 13 s as a block against 70 s one by one at 1.1 M DOF). This solver builds the Krylov space of
-S = (K - sigma M)^-1 M block by block (12 vectors by default: larger blocks need many more
-vectors here, since the wanted eigenvalues of S span three orders of magnitude), keeps every
+S = (K - sigma M)^-1 M block by block (16 vectors by default: PARDISO's solve pads a block to a
+multiple of 8 columns anyway, see fe.solvers.linear.REPRODUCIBLE_RHS_MULTIPLE, so 12 costs as
+much per block as 16. Measured at 1.1 M DOF, 60 modes, 12 and 16 alternated in one process: on
+the double-precision inertia-relief flexibility, 320 solves in 20 blocks against 276 in 23,
+solves 73-79 s against 84-97 s, orthogonalisation 40-43 against 34-37 s, in all 120-128 against
+125-141 s; the mixed solve's single-precision search, see fe.solvers.eigen.MIXED_REFINEMENT_TOL.
+Much larger blocks need many more vectors here, since the wanted eigenvalues of S span three
+orders of magnitude: 24 took 288 solves where 12 took 216), keeps every
 block M-orthogonal to all earlier ones (a local pass against the last two blocks, then one full
 BLAS-3 pass, repeated only where the DGKS test asks), and takes Ritz pairs of the small
 block-tridiagonal matrix.
@@ -134,7 +140,7 @@ def block_lanczos(
     M: sp.spmatrix,
     n_wanted: int,
     sigma: float,
-    block_size: int = 12,
+    block_size: int = 16,
     tol: float = 1e-10,
     max_dim: int | None = None,
     seed: int = 20261212,
@@ -161,7 +167,8 @@ def block_lanczos(
         Relative Lanczos residual at which a Ritz pair is converged; the eigenvalue error is
         then below about tol^2 relative (symmetric problem), the vector angle about tol / gap.
     max_dim
-        Largest Krylov dimension before giving up (default: max(8 n_wanted, 200), capped by n).
+        Largest Krylov dimension before giving up (default: max(8 n_wanted, 200, 16 blocks),
+        capped by n: a coarse 18-mode model needed more than 12 blocks of 16).
     seed
         Start block seed: the same inputs give the same result.
     on_block
@@ -195,7 +202,7 @@ def block_lanczos(
     if dtype not in (np.float64, np.float32):
         raise ValueError(f"block Lanczos runs in float64 or float32, not {dtype}")
     M = block_product(M, dtype)
-    max_dim = min(max_dim or max(8 * n_wanted, 200), n)
+    max_dim = min(max_dim or max(8 * n_wanted, 200, 16 * block_size), n)
     b = min(block_size, max(1, n // 4))
     rng = np.random.default_rng(seed)
     D = np.zeros((n, 0), dtype=dtype) if deflate is None else np.asarray(deflate, dtype=dtype)

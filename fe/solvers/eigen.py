@@ -62,13 +62,11 @@ RIGID_TOLERANCE = 1e-9
 MIXED_SHIFT_SCALE = 1e-8
 #: mixed precision: Lanczos residual tolerance on the approximate operator (refinement does the rest)
 MIXED_LANCZOS_TOL = 1e-4
-#: mixed precision: right-hand sides per block of the search. PARDISO's solve pads a block to a
-#: multiple of 8 columns anyway (fe.solvers.linear.REPRODUCIBLE_RHS_MULTIPLE), so 12 costs as
-#: much per block as 16. Measured at 1.1 M DOF, one process each, alternated: 16 took 240 solves
-#: in 15 blocks where 12 took 216 in 18 (the search), and its first refinement step moves the
-#: eigenvalues by 2.7e-5 against 9.4e-6 (see MIXED_REFINEMENT_TOL)
-MIXED_BLOCK_SIZE = 16
-#: mixed precision: largest relative eigenvalue change in the last refinement step. The first step
+#: mixed precision: largest relative eigenvalue change in the last refinement step. (It was 1e-5:
+#: with the Lanczos blocks of 16 that PARDISO's padding makes free, that took a second step, and
+#: 150.8 s in all at 1.1 M DOF; at 1e-4 they took 120.3 and 107.8 s against 124.8 and 129.6 s for
+#: blocks of 12, alternated in one session, the search's 240 solves in 15 blocks against 216 in
+#: 18.) The first step
 #: moves the eigenvalues by the error of the first projection, and what it leaves is about 1e-4
 #: of that (the preconditioner's relative residual, a few 1e-2, squared). Measured at 1.1 M DOF:
 #: a first change of 2.7e-5 (Lanczos blocks of 16) left 1.7e-9, which a second step (22 s more)
@@ -207,8 +205,8 @@ def _mixed_shift_invert(
     bar = counter("eigen solves", "solve", progress)
     try:
         # the search in single precision like its operator: half the basis memory and traffic
-        _, vecs, count = block_lanczos(factor.solve, M, k + guard, sigma, block_size=MIXED_BLOCK_SIZE,
-                                       tol=MIXED_LANCZOS_TOL, on_block=bar.update, deflate=deflate, timings=timings,
+        _, vecs, count = block_lanczos(factor.solve, M, k + guard, sigma, tol=MIXED_LANCZOS_TOL,
+                                       on_block=bar.update, deflate=deflate, timings=timings,
                                        max_dim=max_subspace, dtype=np.float32)
         vals, vecs, more, residuals = rayleigh_ritz_refinement(
             K, M, vecs, factor.solve, k, deflate, MIXED_REFINEMENT_TOL, zero_level=zero_level,

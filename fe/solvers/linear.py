@@ -22,7 +22,7 @@ per cent (relative residual 0.03 for K + (2 pi 20 Hz)^2 M), so it serves as a pr
 as the operator of a search whose results are then made exact with the true matrices
 (:func:`fe.solvers.refinement.rayleigh_ritz_refinement`), never as a plain solver. Given float32
 right-hand sides it answers in float32, so such a search need not hold double blocks.
-A double-precision positive definite factor is checked at once by solving for a known random
+A double-precision positive definite factor is checked at once by solving for known random
 solution (:func:`check_definite`): a singular matrix whose zero pivots rounding made positive would
 otherwise go through, and answer every solve with noise.
 Without MKL (not x86_64), scipy's SuperLU with a symmetric ordering is used.
@@ -116,34 +116,38 @@ def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
 REPRODUCIBLE_RHS_MULTIPLE = 8
 
 
-#: A factor that cannot give back a known solution y of A x = A y to better than this (relative)
-#: is refused as singular to working precision. Cholesky meets the exact zero pivots of a
-#: singular matrix (a free body's K, a mechanism) as rounding noise, and PARDISO stops only where
-#: one of them comes out negative, so that a singular matrix can go through (once in a fresh test
-#: run: K of a free cylinder), and SuperLU, an LU, takes pivots of either sign. Measured on that
-#: cylinder (26 k DOF, Tet10), the error of the known solution: 11 of 150 congruent copies
-#: D K D of its singular K (D = diag(1 + 1e-9 r)) went through PARDISO, with errors of 46 to
-#: 4 500; against 5e-8 for K - sigma M at a free-free eigen solve's shift -(2 pi 1 Hz)^2, 5e-7 for
-#: K + 1e-11 diag K and 1e-2 for K + 1e-15 diag K. (The growth ||A^-1 b|| max(diag A) / ||b|| of a
-#: random b separates less: 4.4e15 and up for those copies, but already 5.4e11 for K held on the
-#: statically determinate support of a 437 k-DOF wheelset, which is sound.)
-SINGULAR_ERROR = 0.1
+#: A factor that cannot give back known solutions Y of A X = A Y to better than this (the worst
+#: column's relative error) is refused as singular to working precision. Cholesky meets the
+#: exact zero pivots of a singular matrix (a free body's K, a mechanism) as rounding noise, and
+#: PARDISO stops only where one of them comes out negative, so that a singular matrix can go
+#: through (once in a fresh test run: K of a free cylinder), and SuperLU, an LU, takes pivots of
+#: either sign. Measured on that cylinder (26 k DOF, Tet10), exactly symmetric congruent copies
+#: D K D of its singular K (D = diag(1 + 1e-9 r)): PARDISO factorised 53 of 60, and their worst
+#: errors over PROBE_COLUMNS known solutions were 0.92 to 78 (median 2.3; one column alone: 0.33
+#: and up), SuperLU's for K 7.2. Sound matrices: 5e-8 for K - sigma M at a free-free eigen
+#: solve's shift -(2 pi 1 Hz)^2, 4e-10 for K held on the statically determinate support of a
+#: 437 k-DOF wheelset, 1.5e-7 for K - sigma M of the 1.1 M-DOF benchmark wheelset at that
+#: shift, 5e-7 for K + 1e-11 diag K.
+SINGULAR_ERROR = 1e-2
+#: known solutions per probe: PARDISO pads a block to 8 columns anyway (REPRODUCIBLE_RHS_MULTIPLE)
+PROBE_COLUMNS = 8
 #: the probe's seed: the same matrix gives the same verdict
 PROBE_SEED = 20261222
 
 
 def check_definite(factor: "Factorization", A: sp.spmatrix) -> float:
-    """Solve A x = A y for a random y with a (double-precision) factor of A and return the
-    relative error ||x - y|| / ||y||; a SolverError where it exceeds SINGULAR_ERROR or is not
-    finite (A singular to working precision). One product and one solve: at 1.1 M DOF about
-    1 s next to the factorisation's 40-50 s."""
-    y = np.random.default_rng(PROBE_SEED).standard_normal(A.shape[0])
-    x = factor.solve(A @ y)
-    error = float(np.linalg.norm(x - y) / np.linalg.norm(y))
+    """Solve A X = A Y for PROBE_COLUMNS random columns Y with a (double-precision) factor of A
+    and return the worst relative error ||x - y|| / ||y||; a SolverError where it exceeds
+    SINGULAR_ERROR or is not finite (A singular to working precision). One product and one
+    block solve: about 3 s at 1.1 M DOF in double precision (the solve 2 s of it), next to the
+    factorisation's 70 s."""
+    Y = np.random.default_rng(PROBE_SEED).standard_normal((A.shape[0], PROBE_COLUMNS))
+    X = factor.solve(A @ Y)
+    error = float(np.max(np.sqrt(np.einsum("ij,ij->j", X - Y, X - Y) / np.einsum("ij,ij->j", Y, Y))))
     if not error <= SINGULAR_ERROR:  # (NaN included)
         raise SolverError(
-            "matrix is singular or not positive definite to working precision (its factor gave a "
-            f"known solution back {error:.1e} off, relative): a mechanism or an unconstrained part?"
+            "matrix is singular or not positive definite to working precision (its factor gave "
+            f"known solutions back {error:.1e} off, relative): a mechanism or an unconstrained part?"
         )
     return error
 

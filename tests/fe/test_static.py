@@ -77,9 +77,9 @@ def test_unsupported_body_is_a_solver_error(cylinder_model):
 def test_a_singular_matrix_is_refused_whatever_its_pivots(cylinder_model):
     """A free body's K is singular, but rounding makes its zero pivots small numbers of either
     sign: SuperLU (an LU) takes them all, and PARDISO's Cholesky those copies whose pivots all
-    came out positive (11 of 150 congruent copies D K D here; with this seed the 21st is the
-    first). The definiteness probe refuses each (their known solutions came back 2.8 to 4 500
-    off, SuperLU's 7.2), and lets K + 1e-11 diag K through."""
+    came out positive (53 of 60 exactly symmetric congruent copies D K D here, the first of
+    this seed among them). The definiteness probe refuses each (their known solutions came back
+    0.92 to 78 off, SuperLU's 7.2), and lets K + 1e-11 diag K through."""
     import scipy.sparse as sp
 
     K = cylinder_model.K.tocsr()
@@ -87,11 +87,13 @@ def test_a_singular_matrix_is_refused_whatever_its_pivots(cylinder_model):
         factorize(K, spd=True, solver="superlu")
     if "pardiso" in available_solvers():
         rng = np.random.default_rng(3)
-        for _ in range(40):  # until one passes PARDISO's own pivot test
-            D = sp.diags(1.0 + 1e-9 * rng.standard_normal(K.shape[0]))
-            copy = (D @ K @ D).tocsr()
+        rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
+        for _ in range(10):  # until one passes PARDISO's own pivot test
+            d = 1.0 + 1e-9 * rng.standard_normal(K.shape[0])
+            # d_i d_j K_ij, the scale formed first so that the copy stays exactly symmetric
+            copy = sp.csr_matrix((K.data * (d[rows] * d[K.indices]), K.indices, K.indptr), shape=K.shape)
             with pytest.raises(SolverError, match="singular or not positive definite") as refused:
-                factorize(0.5 * (copy + copy.T), spd=True, solver="pardiso")
+                factorize(copy, spd=True, solver="pardiso")
             if "working precision" in str(refused.value):
                 break
     for solver in available_solvers():
