@@ -18,9 +18,9 @@ K and M (Davidson steps until no eigenvalue moves by more than 1e-4; the frequen
 with a double-precision solve to about 1e-9, within 1e-8 at worst, while the vectors keep a
 relative residual ||K phi - omega^2 M phi|| / ||K phi|| of 5e-6 to 2e-5 against 1.6e-8 for the
 double solve, measured on the test cylinder (up to 1.1e-3 for the worst of 60 modes at 1.1 M
-DOF): enough for a reduction basis, which is orthogonalised again, not for residual-sensitive uses, which should ask for 'double'). The single factor needs a
-better-conditioned matrix, so its shift is at least MIXED_SHIFT_SCALE * mean(diag K / diag M)
-below zero (about 30 Hz for a steel wheelset at 1 M DOF). The refined pairs' relative residuals
+DOF): enough for a reduction basis, which is orthogonalised again, not for residual-sensitive
+uses, which should ask for 'double'). The single factor needs a better-conditioned matrix, so
+its shift is at least MIXED_SHIFT_SCALE * mean(diag K / diag M) below zero (about 30 Hz for a steel wheelset at 1 M DOF). The refined pairs' relative residuals
 are then checked against MIXED_RESIDUAL_LIMIT (from the products of the last refinement step, so
 without a further pass over K and M: that pass took 3.2 s at 1.1 M DOF), so that a
 search on a poor single-precision factor cannot pass for a converged one; pairs that fail are
@@ -66,12 +66,12 @@ MIXED_LANCZOS_TOL = 1e-4
 #: with the Lanczos blocks of 16 that PARDISO's padding makes free, that took a second step, and
 #: 150.8 s in all at 1.1 M DOF; at 1e-4 they took 120.3 and 107.8 s against 124.8 and 129.6 s for
 #: blocks of 12, alternated in one session, the search's 240 solves in 15 blocks against 216 in
-#: 18.) The first step
-#: moves the eigenvalues by the error of the first projection, and what it leaves is about 1e-4
-#: of that (the preconditioner's relative residual, a few 1e-2, squared). Measured at 1.1 M DOF:
-#: a first change of 2.7e-5 (Lanczos blocks of 16) left 1.7e-9, which a second step (22 s more)
-#: showed; 9.4e-6 (blocks of 12) left 7e-10; on the test cylinder 4.5e-7 left 5e-12. So a change
-#: of up to 1e-4 leaves the frequencies within about 1e-8 of the exact ones
+#: 18.) The first step moves the eigenvalues by the error of the first projection, and what it
+#: leaves is about 1e-4 of that (the preconditioner's relative residual, a few 1e-2, squared).
+#: Measured at 1.1 M DOF: a first change of 2.7e-5 (Lanczos blocks of 16) left 1.7e-9, which a
+#: second step (22 s more) showed; 9.4e-6 (blocks of 12) left 7e-10; on the test cylinder 4.5e-7
+#: left 5e-12. So a change of up to 1e-4 leaves the frequencies within about 1e-8 of the exact
+#: ones
 MIXED_REFINEMENT_TOL = 1e-4
 #: mixed precision: the refined pairs must have relative residuals ||K x - lambda M x|| / ||K x||
 #: below this, else the single-precision search is not trusted (the solve falls back to double

@@ -23,8 +23,8 @@ as the operator of a search whose results are then made exact with the true matr
 (:func:`fe.solvers.refinement.rayleigh_ritz_refinement`), never as a plain solver. Given float32
 right-hand sides it answers in float32, so such a search need not hold double blocks.
 A double-precision positive definite factor is checked at once by solving for known random
-solution (:func:`check_definite`): a singular matrix whose zero pivots rounding made positive would
-otherwise go through, and answer every solve with noise.
+solutions (:func:`check_definite`): a singular matrix whose zero pivots rounding made positive
+would otherwise go through, and answer every solve with noise.
 Without MKL (not x86_64), scipy's SuperLU with a symmetric ordering is used.
 """
 

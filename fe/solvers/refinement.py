@@ -47,7 +47,7 @@ def _relative_residuals(KX: np.ndarray, MB: np.ndarray, MT: np.ndarray, old_part
                         new_part: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """||K x_i - theta_i M x_i|| / ||K x_i|| for X = B old_part + T new_part, from K X and the kept
     M B, M T (K X is overwritten by the residuals)."""
-    # (column norms by einsum: no temporary of the block's size, 0.4 s each at 1.1 M x 70)
+    # (column norms by einsum: numpy's norm along an axis makes a temporary of the block's size)
     scale = np.maximum(np.sqrt(np.einsum("ij,ij->j", KX, KX)), np.finfo(float).tiny)
     tall_subtract(KX, MB, old_part * theta)
     tall_subtract(KX, MT, new_part * theta)
