@@ -143,7 +143,8 @@ def check_definite(factor: "Factorization", A: sp.spmatrix) -> float:
     factorisation's 70 s."""
     Y = np.random.default_rng(PROBE_SEED).standard_normal((A.shape[0], PROBE_COLUMNS))
     X = factor.solve(A @ Y)
-    error = float(np.max(np.sqrt(np.einsum("ij,ij->j", X - Y, X - Y) / np.einsum("ij,ij->j", Y, Y))))
+    X -= Y  # (the solve's own array: the errors in place, no temporary formed twice)
+    error = float(np.max(np.sqrt(np.einsum("ij,ij->j", X, X) / np.einsum("ij,ij->j", Y, Y))))
     if not error <= SINGULAR_ERROR:  # (NaN included)
         raise SolverError(
             "matrix is singular or not positive definite to working precision (its factor gave "
