@@ -29,7 +29,7 @@ import scipy.sparse as sp
 
 from wheelflex.errors import SolverError
 
-from .dense import over_chunks, tall_gram, tall_matmul, tall_rmul_inplace, tall_subtract
+from .dense import over_chunks, tall_gram, tall_grams_double, tall_matmul, tall_rmul_inplace, tall_subtract
 from .products import block_product
 
 
@@ -72,16 +72,66 @@ def m_orthonormalise_gram(X: np.ndarray, MX: np.ndarray, overwrite: bool = False
     return tall_rmul_inplace(Q, L_inv_T), tall_rmul_inplace(MQ, L_inv_T)
 
 
+#: Cholesky QR serves a float32 block whose M-Gram matrix has eigenvalues within this ratio of
+#: each other (M-condition number up to 1e4): done twice with float64 sums, it is then as
+#: accurate as float32 can store Q (the first pass leaves Q^T M Q - I near eps64 * cond^2 = 2e-8,
+#: the second rounding level), and twice as fast as the row-chunked Householder QR: 0.18 s
+#: against 0.36 s for a 1.1 M x 16 block here, most of it the Householder panels. Worse-
+#: conditioned blocks (the near-dependent directions of a Lanczos space that is running out)
+#: take the Householder path, and so do float64 blocks: there Cholesky QR moved an undeflated
+#: solve's frequencies at its rounding floor (SuperLU, 26 k DOF: 4.3e-9 to 6.2e-9 from a
+#: deflated solve), and the single-precision search, which is refined afterwards, is where the
+#: time goes
+CHOLESKY_QR_MIN_RATIO = 1e-8
+
+
+def cholesky_qr2(
+    X: np.ndarray, MX: np.ndarray, floor: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """X = Q R with Q^T M Q = I by Cholesky QR twice, or None where that is not safe.
+
+    None means: X is not float32 (see CHOLESKY_QR_MIN_RATIO); or it has a column direction of
+    Euclidean length within 10x of ``floor``, the caller's rank threshold (such a direction may
+    have to be dropped, which needs the rank-revealing path); or its M-Gram matrix is worse
+    conditioned than 1 / CHOLESKY_QR_MIN_RATIO. The Gram matrices are summed in float64 (X's
+    entries are exact there), so X is orthonormalised as accurately as float32 can store Q.
+    Q and M Q (from the given M X: no sparse product) are new float32 arrays; R (b, b) is upper
+    triangular, float64.
+    """
+    b = X.shape[1]
+    if b == 0 or X.dtype != np.float32:
+        return None
+    E, G = tall_grams_double(X, X, MX)
+    if not np.linalg.eigvalsh(E)[0] > (10.0 * floor) ** 2:
+        return None
+    G = 0.5 * (G + G.T)
+    w = np.linalg.eigvalsh(G)
+    if not w[0] >= CHOLESKY_QR_MIN_RATIO * w[-1] > 0.0:
+        return None
+    L = np.linalg.cholesky(G)
+    to_first = sla.solve_triangular(L, np.eye(b), lower=True).T  # L^-T
+    Q, MQ = tall_matmul(X, to_first.astype(X.dtype)), tall_matmul(MX, to_first.astype(X.dtype))
+    (G,) = tall_grams_double(Q, MQ)
+    L2 = np.linalg.cholesky(0.5 * (G + G.T))
+    to_second = sla.solve_triangular(L2, np.eye(b), lower=True).T.astype(X.dtype)
+    tall_rmul_inplace(Q, to_second)
+    tall_rmul_inplace(MQ, to_second)
+    return Q, MQ, L2.T @ L.T
+
+
 def m_orthonormalise(
     X: np.ndarray, MX: np.ndarray, reference: float, rank_tol: float | None = None, chunk: int = 65536
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """X = Q R with Q^T M Q = I, stably, given M X.
 
-    A Householder QR with an SVD of its small triangle, X = U S V^T, gives an orthonormal,
+    A well-conditioned float32 block, the usual case in a single-precision search, is done by
+    :func:`cholesky_qr2`. Otherwise a
+    Householder QR with an SVD of its small triangle, X = U S V^T, gives an orthonormal,
     well-conditioned factor and reveals the rank (singular values below ``rank_tol * reference``
     are dropped: those directions are already in the space); only then is the Gram matrix in M
-    formed, whose condition is that of M alone. A Gram matrix of X itself would square X's
-    condition number and lose the small directions that Lanczos blocks are made of.
+    formed, whose condition is that of M alone. A Gram matrix of X itself squares X's condition
+    number and would lose the small directions that Lanczos blocks are made of (hence the
+    fast path's condition limit).
     M U = M X V S^-1 comes from the given M X, so no sparse product is spent here.
 
     The QR is taken by row chunks that stay in cache (TSQR: LAPACK's QR of a 1.1 M x 60 block is
@@ -100,6 +150,9 @@ def m_orthonormalise(
     dtype = X.dtype
     if rank_tol is None:
         rank_tol = 1e-6 if dtype == np.float32 else 1e-12
+    fast = cholesky_qr2(X, MX, rank_tol * reference)
+    if fast is not None:
+        return fast
     size = max(chunk, 2 * b)
 
     def factor(s: int, e: int) -> tuple:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
@@ -99,3 +100,40 @@ def tall_gram(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     for part in parts[1:]:
         total += part
     return total
+
+
+def tall_grams_double(X: np.ndarray, *Ys: np.ndarray) -> list[np.ndarray]:
+    """[X^T Y for Y in Ys] in float64 whatever the blocks' precision, in one pass over X.
+
+    Each row chunk of a float32 block is widened into a reused per-thread buffer before its
+    products, so the sums carry no float32 rounding: a float32 Gram matrix would square the
+    block's condition number into float32's 6e-8. (Fresh float64 copies of the chunks cost as
+    much again as the products, in page faults.)"""
+    for Y in Ys:
+        if Y.shape[0] != X.shape[0]:
+            raise ValueError(f"tall_grams_double: {X.shape[0]} rows against {Y.shape[0]}")
+    local = threading.local()
+
+    def widened(name: str, block: np.ndarray) -> np.ndarray:
+        if block.dtype == np.float64:
+            return block
+        buffer = getattr(local, name, None)
+        if buffer is None or buffer.shape[0] < block.shape[0] or buffer.shape[1] != block.shape[1]:
+            buffer = np.empty((max(block.shape[0], CHUNK_ROWS), block.shape[1]))
+            setattr(local, name, buffer)
+        out = buffer[: block.shape[0]]
+        np.copyto(out, block)
+        return out
+
+    def chunk(a: int, b: int) -> list[np.ndarray]:
+        x = widened("x", X[a:b])
+        return [x.T @ (x if Y is X else widened(f"y{i}", Y[a:b])) for i, Y in enumerate(Ys)]
+
+    parts = over_chunks(X.shape[0], chunk)
+    if not parts:
+        return [np.zeros((X.shape[1], Y.shape[1])) for Y in Ys]
+    totals = [p.copy() for p in parts[0]]
+    for part in parts[1:]:
+        for total, p in zip(totals, part):
+            total += p
+    return totals

@@ -60,8 +60,13 @@ RIGID_TOLERANCE = 1e-9
 #: mixed precision: |shift| >= this times mean(diag K / diag M), which keeps the single-precision
 #: factor's relative residual near 0.03 (measured: 0.033 at 1.1 M DOF, cond ~ 1/this)
 MIXED_SHIFT_SCALE = 1e-8
-#: mixed precision: Lanczos residual tolerance on the approximate operator (refinement does the rest)
-MIXED_LANCZOS_TOL = 1e-4
+#: mixed precision: Lanczos residual tolerance on the approximate operator (refinement does the
+#: rest). The first projection's error is set by the single-precision operator, not by this:
+#: measured at 1.1 M DOF, 60 modes, it moved the eigenvalues by 2.74e-5 after a search to 1e-4
+#: (310 solves in all) and to 1e-3 (294, one Lanczos block fewer), the frequencies then within
+#: 6.5e-9 of each other; a search to 3e-3 (278) left 8.4e-5, at the edge of
+#: MIXED_REFINEMENT_TOL, and frequencies 4e-7 off
+MIXED_LANCZOS_TOL = 1e-3
 #: mixed precision: largest relative eigenvalue change in the last refinement step. (It was 1e-5:
 #: with the Lanczos blocks of 16 that PARDISO's padding makes free, that took a second step, and
 #: 150.8 s in all at 1.1 M DOF; at 1e-4 they took 120.3 and 107.8 s against 124.8 and 129.6 s for

@@ -175,6 +175,41 @@ def test_m_orthonormalise_keeps_the_small_directions_of_an_ill_conditioned_block
     assert np.abs(X[:, :b] @ coefficients - Q).max() < 1e-9
 
 
+def test_cholesky_qr_serves_well_conditioned_float32_blocks_only():
+    """The fast path of m_orthonormalise: a float32 block of M-condition 1e3 comes out
+    M-orthonormal to float32 rounding with X = Q R, R triangular, spanning what the Householder
+    path spans (to float32 rounding times the condition); a block of condition 1e5, a float64 block, and a block with a direction near the
+    rank threshold are left to the Householder path (None)."""
+    from fe.solvers.block_lanczos import cholesky_qr2, m_orthonormalise
+
+    rng = np.random.default_rng(12)
+    n, b = 40000, 8  # more rows than one chunk of fe.solvers.dense, so the float64 sums add chunks
+    M = sp.diags(rng.uniform(0.5, 2.0, n)).tocsr()
+    U, _ = np.linalg.qr(rng.standard_normal((n, b)))
+
+    def block(condition: float) -> np.ndarray:
+        spread = np.diag(condition ** -np.linspace(0.0, 1.0, b))
+        return (U @ spread @ np.linalg.qr(rng.standard_normal((b, b)))[0]).astype(np.float32)
+
+    X = block(1e3)
+    MX = (M @ X).astype(np.float32)
+    Q, MQ, R = cholesky_qr2(X, MX, 1e-6 * np.linalg.norm(X))
+    assert Q.dtype == MQ.dtype == np.float32 and Q.shape == (n, b)
+    # (measured 5.5e-8; a single Cholesky pass leaves 5.6e-6: float32 rounding times the condition)
+    assert np.abs(Q.astype(float).T @ (M @ Q.astype(float)) - np.eye(b)).max() < 1e-6
+    assert np.abs(Q.astype(float) @ R - X).max() < 1e-5 * np.abs(X).max()
+    assert np.allclose(R, np.triu(R))
+    Qh, _, _ = m_orthonormalise(X.astype(float), M @ X.astype(float), np.linalg.norm(X))
+    projector = Qh @ (Qh.T @ (M @ Q.astype(float)))  # the same span: Q lies in span Qh
+    # (to float32 rounding times the condition number, 6e-5, as for any stable QR: measured 1.6e-5)
+    assert np.abs(projector - Q).max() < 1e-4 * np.abs(Q).max()
+    poor = block(1e5)
+    assert cholesky_qr2(poor, (M @ poor).astype(np.float32), 0.0) is None
+    assert cholesky_qr2(X.astype(float), M @ X.astype(float), 0.0) is None
+    smallest = np.linalg.svd(X.astype(float), compute_uv=False)[-1]
+    assert cholesky_qr2(X, MX, smallest / 5) is None  # within 10x of the rank threshold
+
+
 def test_refinement_reaches_the_exact_pairs_from_a_poor_operator_in_several_steps():
     """Rayleigh-Ritz/Davidson with an approximate inverse that is 20 % off: the eigenpairs come out
     those of the true pencil (dense LAPACK), over more than one step."""
