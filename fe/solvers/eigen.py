@@ -61,12 +61,11 @@ RIGID_TOLERANCE = 1e-9
 #: factor's relative residual near 0.03 (measured: 0.033 at 1.1 M DOF, cond ~ 1/this)
 MIXED_SHIFT_SCALE = 1e-8
 #: mixed precision: Lanczos residual tolerance on the approximate operator (refinement does the
-#: rest). The first projection's error is set by the single-precision operator, not by this:
-#: measured at 1.1 M DOF, 60 modes, it moved the eigenvalues by 2.74e-5 after a search to 1e-4
-#: (310 solves in all) and to 1e-3 (294, one Lanczos block fewer), the frequencies then within
-#: 6.5e-9 of each other; a search to 3e-3 (278) left 8.4e-5, at the edge of
-#: MIXED_REFINEMENT_TOL, and frequencies 4e-7 off
-MIXED_LANCZOS_TOL = 1e-3
+#: rest). The first projection's eigenvalue error is set by the single-precision operator, not by
+#: this (at 1.1 M DOF, 60 modes: 2.74e-5 after a search to 1e-4 and to 1e-3, which saves one
+#: block of 16 solves), but the refined vectors are not: on the test cylinder, 20 modes, their
+#: relative residual was 4.5e-6 after a search to 1e-4 and 3.7e-5 after one to 1e-3
+MIXED_LANCZOS_TOL = 1e-4
 #: mixed precision: largest relative eigenvalue change in the last refinement step. (It was 1e-5:
 #: with the Lanczos blocks of 16 that PARDISO's padding makes free, that took a second step, and
 #: 150.8 s in all at 1.1 M DOF; at 1e-4 they took 120.3 and 107.8 s against 124.8 and 129.6 s for

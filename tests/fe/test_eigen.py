@@ -128,7 +128,8 @@ def test_mixed_precision_search_gives_the_double_precision_modes(cylinder_model)
     """Single-precision PARDISO factor for the Lanczos search, then Rayleigh-Ritz refinement with
     exact K and M: the frequencies are those of the all-double solve to 1e-9, the vectors
     M-orthonormal and with relative residuals below 5e-5 (measured 7.9e-6 on an AMD EPYC Zen 3
-    and 1.2-2.2e-5 on a Zen 4 with Lanczos blocks of 16, 4.4e-6 with blocks of 12; double 1.6e-8).
+    and 1.2-2.2e-5 on a Zen 4 with Lanczos blocks of 16, 4.4e-6 with blocks of 12; 4.5e-6 on the
+    Zen 3 with the float32 blocks orthonormalised by Cholesky QR; double 1.6e-8).
     The residuals are what a single-precision search leaves after one refinement step; what the
     solve promises beyond them is the runtime check against MIXED_RESIDUAL_LIMIT."""
     pytest.importorskip("pypardiso")
