@@ -125,11 +125,10 @@ def m_orthonormalise(
     """X = Q R with Q^T M Q = I, stably, given M X.
 
     A well-conditioned float32 block, the usual case in a single-precision search, is done by
-    :func:`cholesky_qr2`. Otherwise a
-    Householder QR with an SVD of its small triangle, X = U S V^T, gives an orthonormal,
-    well-conditioned factor and reveals the rank (singular values below ``rank_tol * reference``
-    are dropped: those directions are already in the space); only then is the Gram matrix in M
-    formed, whose condition is that of M alone. A Gram matrix of X itself squares X's condition
+    :func:`cholesky_qr2`. Otherwise a Householder QR with an SVD of its small triangle,
+    X = U S V^T, gives an orthonormal, well-conditioned factor and reveals the rank (singular
+    values below ``rank_tol * reference`` are dropped: those directions are already in the
+    space); only then is the Gram matrix in M formed, whose condition is that of M alone. A Gram matrix of X itself squares X's condition
     number and would lose the small directions that Lanczos blocks are made of (hence the
     fast path's condition limit).
     M U = M X V S^-1 comes from the given M X, so no sparse product is spent here.

@@ -179,8 +179,9 @@ def test_m_orthonormalise_keeps_the_small_directions_of_an_ill_conditioned_block
 def test_cholesky_qr_serves_well_conditioned_float32_blocks_only():
     """The fast path of m_orthonormalise: a float32 block of M-condition 1e3 comes out
     M-orthonormal to float32 rounding with X = Q R, R triangular, spanning what the Householder
-    path spans (to float32 rounding times the condition); a block of condition 1e5, a float64 block, and a block with a direction near the
-    rank threshold are left to the Householder path (None)."""
+    path spans (to float32 rounding times the condition); a block of condition 1e5, a float64
+    block, and a block with a direction near the rank threshold are left to the Householder
+    path (None)."""
     from fe.solvers.block_lanczos import cholesky_qr2, m_orthonormalise
 
     rng = np.random.default_rng(12)
