@@ -57,27 +57,38 @@ class Factorization(Protocol):
 
 
 @functools.cache
-def _mkl_pardiso():
-    try:
-        from pypardiso.pardiso_wrapper import PyPardisoSolver
-    except ImportError:
-        return None
-    # pypardiso finds mkl_rt and sets the ctypes signature; where the mkl wheel put it in this
-    # environment's lib, it is named, which spares pypardiso's search of the whole environment
-    # (find_library, then a recursive glob: 1.1-1.4 s, once per process)
+def _mkl_runtime():
+    """pypardiso's solver object (its PARDISO function with the ctypes signature set, and the
+    mkl_rt it loaded), or None without MKL."""
+    # pypardiso finds mkl_rt by find_library, then a recursive glob of the whole environment
+    # (0.6-1.4 s, and twice: once for its own module-level solver at import). Where the mkl wheel
+    # put the library in this environment's lib, it is named, before the import
     named = "PYPARDISO_MKL_RT" in os.environ
     if not named:
         found = sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt.so*")), key=len)
         if found:
             os.environ["PYPARDISO_MKL_RT"] = found[0]
     try:
-        lib = PyPardisoSolver()._mkl_pardiso
+        from pypardiso.pardiso_wrapper import PyPardisoSolver
+
+        return PyPardisoSolver()
     except (ImportError, OSError):
         return None
     finally:
         if not named:
             os.environ.pop("PYPARDISO_MKL_RT", None)
-    return lib
+
+
+def _mkl_pardiso():
+    """MKL's PARDISO function, or None."""
+    runtime = _mkl_runtime()
+    return None if runtime is None else runtime._mkl_pardiso
+
+
+def mkl_runtime_path() -> str | None:
+    """The mkl_rt library PARDISO runs from (MKL's sparse BLAS is taken from it too), or None."""
+    runtime = _mkl_runtime()
+    return None if runtime is None else runtime.libmkl._name
 
 
 def available_solvers() -> list[str]:

@@ -30,10 +30,13 @@ class _MatrixDescr(ctypes.Structure):
 @functools.cache
 def _mkl_sparse():
     """mkl_rt with the signatures of the two sparse calls used here, or None."""
-    try:
-        from pypardiso.pardiso_wrapper import PyPardisoSolver
+    from .linear import mkl_runtime_path  # (the library PARDISO loaded: no second search for it)
 
-        lib = ctypes.CDLL(PyPardisoSolver().libmkl._name)
+    path = mkl_runtime_path()
+    if path is None:
+        return None
+    try:
+        lib = ctypes.CDLL(path)
         calls = [(lib.mkl_sparse_d_create_csr, lib.mkl_sparse_d_mm, ctypes.c_double),
                  (lib.mkl_sparse_s_create_csr, lib.mkl_sparse_s_mm, ctypes.c_float)]
         destroy = lib.mkl_sparse_destroy
