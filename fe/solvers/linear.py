@@ -60,9 +60,10 @@ class Factorization(Protocol):
 def _mkl_runtime():
     """pypardiso's solver object (its PARDISO function with the ctypes signature set, and the
     mkl_rt it loaded), or None without MKL."""
-    # pypardiso finds mkl_rt by find_library, then a recursive glob of the whole environment
-    # (0.6-1.4 s, and twice: once for its own module-level solver at import). Where the mkl wheel
-    # put the library in this environment's lib, it is named, before the import
+    # pypardiso finds mkl_rt by find_library, then a recursive glob of the whole environment,
+    # 0.6-1.4 s for every solver object, its own module-level one made at import included. Where
+    # the mkl wheel put the library in this environment's lib, it is named before the import,
+    # and this one object serves PARDISO and the sparse products (fe.solvers.products)
     named = "PYPARDISO_MKL_RT" in os.environ
     if not named:
         found = sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt.so*")), key=len)
