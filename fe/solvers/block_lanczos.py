@@ -29,7 +29,8 @@ import scipy.sparse as sp
 
 from wheelflex.errors import SolverError
 
-from .dense import over_chunks, tall_gram, tall_grams_double, tall_matmul, tall_rmul_inplace, tall_subtract
+from .dense import (over_chunks, tall_gram, tall_grams_double, tall_matmul, tall_rmul_inplace,
+                    tall_subtract)
 from .products import block_product
 
 
@@ -109,8 +110,8 @@ def cholesky_qr2(
     if not w[0] >= CHOLESKY_QR_MIN_RATIO * w[-1] > 0.0:
         return None
     L = np.linalg.cholesky(G)
-    to_first = sla.solve_triangular(L, np.eye(b), lower=True).T  # L^-T
-    Q, MQ = tall_matmul(X, to_first.astype(X.dtype)), tall_matmul(MX, to_first.astype(X.dtype))
+    to_first = sla.solve_triangular(L, np.eye(b), lower=True).T.astype(X.dtype)  # L^-T
+    Q, MQ = tall_matmul(X, to_first), tall_matmul(MX, to_first)
     (G,) = tall_grams_double(Q, MQ)
     L2 = np.linalg.cholesky(0.5 * (G + G.T))
     to_second = sla.solve_triangular(L2, np.eye(b), lower=True).T.astype(X.dtype)
@@ -128,9 +129,9 @@ def m_orthonormalise(
     :func:`cholesky_qr2`. Otherwise a Householder QR with an SVD of its small triangle,
     X = U S V^T, gives an orthonormal, well-conditioned factor and reveals the rank (singular
     values below ``rank_tol * reference`` are dropped: those directions are already in the
-    space); only then is the Gram matrix in M formed, whose condition is that of M alone. A Gram matrix of X itself squares X's condition
-    number and would lose the small directions that Lanczos blocks are made of (hence the
-    fast path's condition limit).
+    space); only then is the Gram matrix in M formed, whose condition is that of M alone. A Gram
+    matrix of X itself squares X's condition number and would lose the small directions that
+    Lanczos blocks are made of (hence the fast path's condition limit).
     M U = M X V S^-1 comes from the given M X, so no sparse product is spent here.
 
     The QR is taken by row chunks that stay in cache (TSQR: LAPACK's QR of a 1.1 M x 60 block is

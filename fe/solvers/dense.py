@@ -96,6 +96,12 @@ def tall_gram(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     parts = over_chunks(X.shape[0], lambda a, b: X[a:b].T @ Y[a:b])
     if not parts:
         return np.zeros((X.shape[1], Y.shape[1]), dtype=np.result_type(X, Y))
+    return _add_in_order(parts)
+
+
+def _add_in_order(parts: list[np.ndarray]) -> np.ndarray:
+    """The sum of the chunks' partial products in chunk order (the bits do not depend on which
+    thread made which part)."""
     total = parts[0].copy()
     for part in parts[1:]:
         total += part
@@ -132,8 +138,4 @@ def tall_grams_double(X: np.ndarray, *Ys: np.ndarray) -> list[np.ndarray]:
     parts = over_chunks(X.shape[0], chunk)
     if not parts:
         return [np.zeros((X.shape[1], Y.shape[1])) for Y in Ys]
-    totals = [p.copy() for p in parts[0]]
-    for part in parts[1:]:
-        for total, p in zip(totals, part):
-            total += p
-    return totals
+    return [_add_in_order([part[i] for part in parts]) for i in range(len(Ys))]

@@ -20,11 +20,11 @@ relative residual ||K phi - omega^2 M phi|| / ||K phi|| of 5e-6 to 2e-5 against 
 double solve, measured on the test cylinder (up to 1.1e-3 for the worst of 60 modes at 1.1 M
 DOF): enough for a reduction basis, which is orthogonalised again, not for residual-sensitive
 uses, which should ask for 'double'). The single factor needs a better-conditioned matrix, so
-its shift is at least MIXED_SHIFT_SCALE * mean(diag K / diag M) below zero (about 30 Hz for a steel wheelset at 1 M DOF). The refined pairs' relative residuals
-are then checked against MIXED_RESIDUAL_LIMIT (from the products of the last refinement step, so
-without a further pass over K and M: that pass took 3.2 s at 1.1 M DOF), so that a
-search on a poor single-precision factor cannot pass for a converged one; pairs that fail are
-solved again in double precision. ``precision='double'`` gives the plain double-precision solve.
+its shift is at least MIXED_SHIFT_SCALE * mean(diag K / diag M) below zero (about 30 Hz for a
+steel wheelset at 1 M DOF). The refined pairs' relative residuals are then checked against
+MIXED_RESIDUAL_LIMIT (from the products of the last refinement step, so without a further pass
+over K and M: that pass took 3.2 s at 1.1 M DOF), so that a search on a poor single-precision
+factor cannot pass for a converged one; pairs that fail are solved again in double precision. ``precision='double'`` gives the plain double-precision solve.
 
 A free body can also be solved on an operator shared with static solves instead of a factor of
 K - sigma M: ``flexibility``, the inertia-relief flexibility G of the body held on a statically
