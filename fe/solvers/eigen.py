@@ -24,7 +24,8 @@ its shift is at least MIXED_SHIFT_SCALE * mean(diag K / diag M) below zero (abou
 steel wheelset at 1 M DOF). The refined pairs' relative residuals are then checked against
 MIXED_RESIDUAL_LIMIT (from the products of the last refinement step, so without a further pass
 over K and M: that pass took 3.2 s at 1.1 M DOF), so that a search on a poor single-precision
-factor cannot pass for a converged one; pairs that fail are solved again in double precision. ``precision='double'`` gives the plain double-precision solve.
+factor cannot pass for a converged one; pairs that fail are solved again in double precision.
+``precision='double'`` gives the plain double-precision solve.
 
 A free body can also be solved on an operator shared with static solves instead of a factor of
 K - sigma M: ``flexibility``, the inertia-relief flexibility G of the body held on a statically
