@@ -36,7 +36,7 @@ for the rigid ones), which the reduction uses so that each of its static loads i
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -49,6 +49,7 @@ from ..progress import counter
 from .constraints import Constraints
 from .block_lanczos import block_lanczos, m_orthonormalise
 from .linear import default_solver, factorize
+from .ordering import inverse_order, locality_order, permute_symmetric
 from .products import block_product
 from .refinement import rayleigh_ritz_refinement
 from .sparse_kernels import linear_combination
@@ -110,7 +111,8 @@ class Modes:
         Number of right-hand sides solved.
     timings : dict
         Wall seconds per phase: 'factorisation', 'iteration' (and, for the block method,
-        'solves' and 'orthogonalisation' within it).
+        'solves' and 'orthogonalisation' within it), and 'ordering' where the DOFs were
+        renumbered for the solve (:mod:`fe.solvers.ordering`).
     """
 
     frequencies_hz: np.ndarray
@@ -367,6 +369,31 @@ def free_modes(
         Not exactly ``expected_rigid`` near-zero modes (mechanism or disconnected parts), or no
         convergence.
     """
+    if factor is None and flexibility is None:
+        # the solve works in a banded DOF order where the caller's is scattered (products of
+        # tall blocks then read nearby rows: a fifth off the whole solve at 1.1 M DOF), and its
+        # modes come back in the caller's order
+        t0 = time.perf_counter()
+        order = locality_order(K)
+        if order is not None:
+            K_ordered, M_ordered = permute_symmetric(K, order), permute_symmetric(M, order)
+            seconds = time.perf_counter() - t0
+            modes = _free_modes(K_ordered, M_ordered, n_modes, shift, solver, rigid_tolerance, expected_rigid,
+                                progress, method, None if rigid_modes is None else np.asarray(rigid_modes)[order],
+                                None, precision, max_subspace, None)
+            del K_ordered, M_ordered
+            t0 = time.perf_counter()
+            position = inverse_order(order)
+            shapes, rigid_shapes = modes.shapes[position], modes.rigid_shapes[position]
+            modes.timings["ordering"] = seconds + time.perf_counter() - t0
+            return replace(modes, shapes=shapes, rigid_shapes=rigid_shapes)
+    return _free_modes(K, M, n_modes, shift, solver, rigid_tolerance, expected_rigid, progress, method,
+                       rigid_modes, factor, precision, max_subspace, flexibility)
+
+
+def _free_modes(K, M, n_modes, shift, solver, rigid_tolerance, expected_rigid, progress, method, rigid_modes,
+                factor, precision, max_subspace, flexibility) -> Modes:
+    """:func:`free_modes` in the DOF order given."""
     if flexibility is not None:
         if rigid_modes is None or factor is not None:
             raise ValueError("a flexibility operator needs the rigid modes, and no factor beside it")

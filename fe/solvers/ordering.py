@@ -1,0 +1,209 @@
+"""A locality ordering of the DOFs for the products of an eigen solve (reverse Cuthill-McKee).
+
+Why: a mesh generator numbers its nodes by entity, the Tet10 mid-edge nodes after the vertices,
+so neighbours in the mesh are far apart in the DOF order: on the 1.1 M-DOF benchmark wheelset
+the mean distance |i - j| of K's non-zeros was 23 % of the matrix size. A sparse product K X then
+fetches each row of X from anywhere in an (n, b) block far larger than the caches. Renumbered by
+reverse Cuthill-McKee (mean distance 0.6 %), MKL's K X took 0.86-0.99 s against 2.4 s for 70
+float64 columns, and 0.10-0.12 against 0.20-0.26 s for 16 float32 ones. A whole 60-mode solve
+at 1.1 M DOF, alternated in one process: 96.6 and 101.8 s against 117.9 and 125.1 s (the
+products, the dense work on the same blocks and even PARDISO's solves gained; its factor, which
+orders the matrix itself, did not change).
+
+A sparse direct solver orders its factor by itself, so this ordering only serves locality. The
+solvers that use it renumber on entry and give their results back in the caller's numbering.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import scipy.sparse as sp
+from numba import njit
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+from .dense import worker_threads
+
+#: matrices smaller than this are not renumbered (their blocks fit in cache whatever the order)
+MIN_ORDERED_SIZE = 20_000
+#: renumber where the mean |i - j| over the non-zeros exceeds this fraction of n (a banded order
+#: such as RCM's gives well under 1 %)
+SCATTERED_FRACTION = 0.02
+
+
+@njit(cache=True, nogil=True)
+def _mean_distance(indptr, indices, stride):
+    """Mean |i - j| over every ``stride``-th row's entries (a sample is enough for the test)."""
+    total = 0.0
+    count = 0
+    for row in range(0, indptr.size - 1, stride):
+        for k in range(indptr[row], indptr[row + 1]):
+            total += abs(row - indices[k])
+            count += 1
+    return total / max(count, 1)
+
+
+def mean_distance(A: sp.spmatrix) -> float:
+    """Mean |i - j| of the non-zeros of a CSR matrix, over a sample of at most about 20 k rows."""
+    A = sp.csr_matrix(A)
+    return float(_mean_distance(A.indptr, A.indices, max(1, A.shape[0] // 20_000)))
+
+
+@njit(cache=True, nogil=True)
+def _node_graph(indptr, indices, n_nodes):
+    """The node adjacency (ptr, idx) of a matrix over node-interleaved DOFs (3 per node): node p
+    touches node q where any of its three rows holds a column of q. Two passes over the rows,
+    merging the three sorted lists of column // 3."""
+    ptr = np.zeros(n_nodes + 1, dtype=np.int64)
+    for fill in range(2):
+        if fill:
+            for p in range(n_nodes):
+                ptr[p + 1] += ptr[p]
+            idx = np.empty(ptr[n_nodes], dtype=np.int32)
+        else:
+            idx = np.empty(0, dtype=np.int32)
+        for p in range(n_nodes):
+            k0, k1, k2 = indptr[3 * p], indptr[3 * p + 1], indptr[3 * p + 2]
+            e0, e1, e2 = indptr[3 * p + 1], indptr[3 * p + 2], indptr[3 * p + 3]
+            last = -1
+            count = 0
+            while k0 < e0 or k1 < e1 or k2 < e2:
+                q = n_nodes
+                if k0 < e0:
+                    q = min(q, indices[k0] // 3)
+                if k1 < e1:
+                    q = min(q, indices[k1] // 3)
+                if k2 < e2:
+                    q = min(q, indices[k2] // 3)
+                while k0 < e0 and indices[k0] // 3 == q:
+                    k0 += 1
+                while k1 < e1 and indices[k1] // 3 == q:
+                    k1 += 1
+                while k2 < e2 and indices[k2] // 3 == q:
+                    k2 += 1
+                if q != last:
+                    if fill:
+                        idx[ptr[p] + count] = q
+                    count += 1
+                    last = q
+            if not fill:
+                ptr[p + 1] = count
+    return ptr, idx
+
+
+def locality_order(A: sp.spmatrix) -> np.ndarray | None:
+    """A renumbering ``order`` (new index i holds old index order[i]) that makes a square,
+    structurally symmetric A banded, or None where A is small or already banded.
+
+    Where the size is a multiple of three the DOFs are taken as node-interleaved (x, y, z per
+    node) and the nodes are renumbered, each node's three DOFs kept together in their order:
+    the node graph is a ninth of the DOF graph, and :func:`permute_symmetric` then moves whole
+    node groups.
+
+    Parameters
+    ----------
+    A : sparse matrix, shape (n, n)
+
+    Returns
+    -------
+    ndarray (n,) of int64, or None
+    """
+    A = sp.csr_matrix(A)
+    n = A.shape[0]
+    if n < MIN_ORDERED_SIZE or mean_distance(A) <= SCATTERED_FRACTION * n:
+        return None
+    if not A.has_sorted_indices:
+        A = A.sorted_indices()
+    if n % 3 == 0:
+        ptr, idx = _node_graph(A.indptr, A.indices, n // 3)
+        graph = sp.csr_matrix((np.ones(idx.size, dtype=np.int8), idx, ptr), shape=(n // 3, n // 3))
+        nodes = reverse_cuthill_mckee(graph, symmetric_mode=True).astype(np.int64)
+        return (3 * nodes[:, None] + np.arange(3)).ravel()
+    # the pattern only, one byte a value: RCM reads no values, and a float copy of K is 0.7 GB
+    pattern = sp.csr_matrix((np.ones(A.indices.size, dtype=np.int8), A.indices, A.indptr), shape=A.shape)
+    return reverse_cuthill_mckee(pattern, symmetric_mode=True).astype(np.int64)
+
+
+def inverse_order(order: np.ndarray) -> np.ndarray:
+    """position (n,) with position[order[i]] = i."""
+    position = np.empty_like(order)
+    position[order] = np.arange(order.size, dtype=order.dtype)
+    return position
+
+
+@njit(cache=True, nogil=True)
+def _permuted_rows(start, stop, indptr, indices, data, order, position, new_ptr, new_idx, new_val):
+    """Rows start..stop of P A P^T: row i is A's row order[i], its columns renumbered and sorted.
+
+    The sort moves runs, not entries: a run is a stretch of a row's entries whose new columns
+    follow one another, as a node's three DOFs do under a node renumbering (else a run of one
+    entry); the runs are put in order by insertion as they are found, which for a Tet10 K under
+    a node order sorts 26 runs a row instead of 77 entries. (An argsort of each row's entries
+    took 1.7 s at 1.1 M DOF, its allocations serialising the threads; this takes 0.7 s on two.)"""
+    longest = 0
+    for i in range(start, stop):
+        longest = max(longest, indptr[order[i] + 1] - indptr[order[i]])
+    run_first = np.empty(longest, dtype=np.int64)
+    run_key = np.empty(longest, dtype=np.int64)
+    run_length = np.empty(longest, dtype=np.int64)
+    for i in range(start, stop):
+        src = order[i]
+        runs = 0
+        last = 0
+        previous = -2
+        for k in range(indptr[src], indptr[src + 1]):
+            new = position[indices[k]]
+            if new == previous + 1:
+                run_length[last] += 1
+            else:
+                j = runs
+                while j > 0 and run_key[j - 1] > new:
+                    run_key[j], run_first[j], run_length[j] = run_key[j - 1], run_first[j - 1], run_length[j - 1]
+                    j -= 1
+                run_key[j], run_first[j], run_length[j] = new, k, 1
+                runs += 1
+                last = j
+            previous = new
+        out = new_ptr[i]
+        for r in range(runs):
+            for k in range(run_first[r], run_first[r] + run_length[r]):
+                new_idx[out] = position[indices[k]]
+                new_val[out] = data[k]
+                out += 1
+
+
+def permute_symmetric(A: sp.spmatrix, order: np.ndarray) -> sp.csr_matrix:
+    """P A P^T as a CSR matrix with sorted indices: entry (i, j) is A[order[i], order[j]].
+
+    Rows are shared among threads in fixed spans; the result does not depend on their number
+    (nothing is summed)."""
+    A = sp.csr_matrix(A)
+    n = A.shape[0]
+    if A.shape != (n, n) or order.shape != (n,):
+        raise ValueError(f"permute_symmetric needs a square matrix and an order of its size, not {A.shape} "
+                         f"and {order.shape}")
+    order = np.asarray(order, dtype=np.int64)
+    position = inverse_order(order)
+    lengths = np.diff(A.indptr)[order]
+    new_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(lengths, out=new_ptr[1:])
+    index_type = np.int32 if A.nnz < np.iinfo(np.int32).max else np.int64
+    new_idx = np.empty(A.nnz, dtype=index_type)
+    new_val = np.empty(A.nnz, dtype=A.dtype)
+    spans = [(s, min(s + 65536, n)) for s in range(0, n, 65536)]
+
+    def work(span: tuple[int, int]) -> None:
+        _permuted_rows(span[0], span[1], A.indptr, A.indices, A.data, order, position, new_ptr, new_idx,
+                       new_val)
+
+    workers = worker_threads()
+    if workers == 1 or len(spans) == 1:
+        for span in spans:
+            work(span)
+    else:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(work, spans))
+    result = sp.csr_matrix((new_val, new_idx, new_ptr.astype(index_type)), shape=A.shape)
+    result.has_sorted_indices = True
+    return result

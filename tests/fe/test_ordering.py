@@ -1,0 +1,79 @@
+"""The locality ordering of the eigen solves: an exact renumbering, banded, invisible in the results."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import fe.solvers.ordering as ordering
+from fe.mass_properties import rigid_body_modes
+from fe.solvers import free_modes
+from fe.solvers.ordering import inverse_order, locality_order, mean_distance, permute_symmetric
+
+
+def _symmetric(n: int, density: float, seed: int) -> sp.csr_matrix:
+    rng = np.random.default_rng(seed)
+    A = sp.random(n, n, density=density, random_state=rng, format="csr")
+    return (A + A.T + sp.identity(n)).tocsr()
+
+
+@pytest.mark.parametrize("n, node_order, unsorted", [(300, True, False), (300, False, True), (301, False, False)])
+def test_permute_symmetric_is_scipys_selection(n, node_order, unsorted):
+    A = _symmetric(n, 0.05, n)
+    rng = np.random.default_rng(1)
+    if node_order:  # whole node groups moved, as locality_order makes them: runs of three
+        nodes = rng.permutation(n // 3)
+        order = (3 * nodes[:, None] + np.arange(3)).ravel()
+    else:
+        order = rng.permutation(n)
+    if unsorted:
+        for row in range(n):  # reverse each row's entries
+            a, b = A.indptr[row], A.indptr[row + 1]
+            A.indices[a:b], A.data[a:b] = A.indices[a:b][::-1].copy(), A.data[a:b][::-1].copy()
+        A.has_sorted_indices = False
+    P = permute_symmetric(A, order)
+    expected = A[order][:, order].sorted_indices()
+    assert P.has_sorted_indices
+    for row in range(n):  # every row strictly increasing
+        cols = P.indices[P.indptr[row]:P.indptr[row + 1]]
+        assert np.all(np.diff(cols) > 0)
+    assert np.array_equal(P.indptr, expected.indptr) and np.array_equal(P.indices, expected.indices)
+    assert np.array_equal(P.data, expected.data)  # the same values, moved, not recomputed
+    assert np.array_equal(inverse_order(order)[order], np.arange(n))
+
+
+def test_permute_symmetric_refuses_an_order_of_another_size():
+    with pytest.raises(ValueError, match="order of its size"):
+        permute_symmetric(_symmetric(30, 0.1, 0), np.arange(29))
+
+
+def test_locality_order_bands_a_scattered_mesh_and_keeps_node_groups(cylinder_model):
+    K = cylinder_model.K.tocsr()
+    n = K.shape[0]
+    assert mean_distance(K) > 0.2 * n  # as gmsh numbers the nodes
+    order = locality_order(K)
+    assert order is not None and np.array_equal(np.sort(order), np.arange(n))
+    groups = order.reshape(-1, 3)
+    assert np.all(groups % 3 == np.arange(3)) and np.all(groups // 3 == groups[:, :1] // 3)
+    banded = permute_symmetric(K, order)
+    assert mean_distance(banded) < 0.02 * n
+    assert locality_order(banded) is None  # already banded: left as it is
+    assert locality_order(K[:3000, :3000]) is None  # too small to matter
+
+
+def test_free_modes_are_the_same_in_the_callers_order(cylinder_model, monkeypatch):
+    """The ordered solve gives the frequencies and shapes of the solve in the caller's order."""
+    K, M = cylinder_model.K, cylinder_model.M
+    rigid = rigid_body_modes(cylinder_model.mesh.nodes)
+    ordered = free_modes(K, M, 12, rigid_modes=rigid)
+    assert "ordering" in ordered.timings
+    monkeypatch.setattr(ordering, "MIN_ORDERED_SIZE", 10 ** 9)
+    plain = free_modes(K, M, 12, rigid_modes=rigid)
+    assert "ordering" not in plain.timings
+    assert np.allclose(ordered.frequencies_hz, plain.frequencies_hz, rtol=1e-9)
+    # the same signed, M-normalised shapes at the same DOFs (single-precision search, refined)
+    scale = np.abs(plain.shapes).max(axis=0)
+    assert np.abs(ordered.shapes - plain.shapes).max(axis=0).max() < 5e-5 * scale.max()
+    residual = K @ ordered.shapes - (M @ ordered.shapes) * ordered.eigenvalues
+    assert np.abs(residual).max() < 1e-4 * np.abs(K @ ordered.shapes).max()
+    assert ordered.rigid_shapes.shape == plain.rigid_shapes.shape
+    assert np.abs(ordered.rigid_shapes.T @ (M @ ordered.rigid_shapes) - np.eye(6)).max() < 1e-9
