@@ -30,6 +30,8 @@ import scipy.sparse as sp
 from fe.mass_properties import rigid_body_modes
 from fe.mesh import Mesh
 from fe.rotating import skew
+from fe.solvers.ordering import locality_order, permute_symmetric
+from fe.solvers.sparse_kernels import linear_combination
 from wheelflex.errors import InputError
 
 KINDS = ("rbe2", "rbe3", "nodes")
@@ -235,7 +237,9 @@ class CoupledModel:
         whole = np.flatnonzero(np.bincount(node, minlength=coordinates.shape[0]) == 3)
         local = statically_determinate_support(np.asarray(coordinates)[whole])
         full = 3 * whole[local // 3] + local % 3
-        return np.searchsorted(self.free_dofs[:n_free], full)
+        q_of = np.full(3 * coordinates.shape[0], -1)
+        q_of[self.free_dofs] = np.arange(n_free)
+        return q_of[full]
 
     @property
     def all_interface_dofs(self) -> np.ndarray:
@@ -292,9 +296,15 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
     # the nodes that lost some to an RBE3 (six per interface), then the masters: K and M in q stay
     # made of whole 3 x 3 node blocks, the form PARDISO factors fastest (fe.solvers.linear), where
     # numbering the DOFs in their full order shifted every node after an RBE3's first dependent
-    # DOF off the blocks (a 958 k-DOF wheelset's coupled K then filled its blocks to 1.4x)
-    whole = np.repeat(independent.reshape(-1, 3).all(axis=1), 3)
-    free = np.concatenate([np.flatnonzero(whole), np.flatnonzero(independent & ~whole)])
+    # DOF off the blocks (a 958 k-DOF wheelset's coupled K then filled its blocks to 1.4x). The
+    # whole nodes come in a banded order where the mesh's is scattered (fe.solvers.ordering): every
+    # product with K and M in q, and the reduction is full of them, then reads nearby rows
+    whole_node = independent.reshape(-1, 3).all(axis=1)
+    order = locality_order(K) if K.shape[0] == 3 * n_nodes else None
+    nodes = np.flatnonzero(whole_node) if order is None else order[0::3] // 3
+    nodes = nodes[whole_node[nodes]]
+    whole = np.repeat(whole_node, 3)
+    free = np.concatenate([(3 * nodes[:, None] + np.arange(3)).ravel(), np.flatnonzero(independent & ~whole)])
     n_q = free.size
     q_of = np.full(3 * n_nodes, -1)
     q_of[free] = np.arange(n_q)
@@ -334,23 +344,17 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
 
 
 def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray) -> sp.csr_matrix:
-    """T^T A T for a T whose rows at the DOFs ``free`` are unit vectors onto the first
-    len(free) coupled DOFs, in order, and whose other rows E, those of the eliminated DOFs (d),
-    hold the interface couplings: A_ff, widened, plus A_fd E, E^T A_df and E^T A_dd E, which
-    involve only the few eliminated DOFs: 1.6 s a matrix at 196 k DOF, against 2.3 s for the two
-    sparse products over all of A, T^T (A T), that it replaces."""
+    """T^T A T for a symmetric A and a T whose rows at the DOFs ``free`` are unit vectors onto the
+    first len(free) coupled DOFs, in order, and whose other rows E, those of the eliminated DOFs
+    (d), hold the interface couplings: A_ff, widened, plus E^T A_df, its transpose A_fd E, and
+    E^T A_dd E, which involve only the few eliminated DOFs. A_ff is taken by one compiled
+    selection (:func:`fe.solvers.ordering.permute_symmetric`, 0.5 s at 958 k DOF where scipy's
+    row and column selections took 2.6 s) and the sum by one merge."""
     A = sp.csr_matrix(A)
     n = T.shape[1]
     is_eliminated = np.ones(A.shape[0], dtype=bool)
     is_eliminated[free] = False
     eliminated = np.flatnonzero(is_eliminated)
-    E = T[eliminated]
-    rows_free, rows_eliminated = A[free], A[eliminated]
-    square = rows_free[:, free]
-    upper = rows_free[:, eliminated] @ E  # (n_free, n)
-    del rows_free  # a copy of nearly all of A
-    lower = E.T @ rows_eliminated[:, free]  # (n, n_free)
-    inner = E.T @ rows_eliminated[:, eliminated] @ E  # (n, n)
 
     def widened(B: sp.csr_matrix) -> sp.csr_matrix:
         # the same entries in an (n, n) matrix: rows and columns beyond B's are empty
@@ -358,7 +362,12 @@ def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray) -> sp.csr_mat
         indptr = np.concatenate([B.indptr, np.full(n - B.shape[0], B.indptr[-1], dtype=B.indptr.dtype)])
         return sp.csr_matrix((B.data, B.indices, indptr), shape=(n, n))
 
+    square = widened(permute_symmetric(A, free))
     if not eliminated.size:
-        return widened(square)
-    # the small terms first: each sum is a pass over both operands
-    return (widened(square) + (widened(upper) + widened(lower) + widened(inner))).tocsr()
+        return square
+    E = T[eliminated]
+    rows_eliminated = A[eliminated]
+    lower = E.T @ rows_eliminated[:, free]  # (n, n_free): E^T A_df; A_fd E is its transpose (A = A^T)
+    inner = E.T @ rows_eliminated[:, eliminated] @ E  # (n, n)
+    couplings = (widened(lower.T) + widened(lower) + widened(inner)).tocsr()
+    return linear_combination(square, couplings, 1.0)

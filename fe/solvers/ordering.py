@@ -125,16 +125,29 @@ def locality_order(A: sp.spmatrix) -> np.ndarray | None:
     return reverse_cuthill_mckee(pattern, symmetric_mode=True).astype(np.int64)
 
 
-def inverse_order(order: np.ndarray) -> np.ndarray:
-    """position (n,) with position[order[i]] = i."""
-    position = np.empty_like(order)
-    position[order] = np.arange(order.size, dtype=order.dtype)
+def inverse_order(order: np.ndarray, size: int | None = None) -> np.ndarray:
+    """position (size,) with position[order[i]] = i, and -1 at indices not in ``order``
+    (size: default order.size, where order is a permutation)."""
+    position = np.full(order.size if size is None else size, -1, dtype=np.int64)
+    position[order] = np.arange(order.size, dtype=np.int64)
     return position
 
 
 @njit(cache=True, nogil=True)
+def _kept_counts(start, stop, indptr, indices, order, position, counts):
+    """Entries of rows order[start..stop] whose columns are kept (position >= 0)."""
+    for i in range(start, stop):
+        c = 0
+        for k in range(indptr[order[i]], indptr[order[i] + 1]):
+            if position[indices[k]] >= 0:
+                c += 1
+        counts[i] = c
+
+
+@njit(cache=True, nogil=True)
 def _permuted_rows(start, stop, indptr, indices, data, order, position, new_ptr, new_idx, new_val):
-    """Rows start..stop of P A P^T: row i is A's row order[i], its columns renumbered and sorted.
+    """Rows start..stop of A[order][:, order]: row i is A's row order[i], its kept columns
+    renumbered and sorted.
 
     The sort moves runs, not entries: a run is a stretch of a row's entries whose new columns
     follow one another, as a node's three DOFs do under a node renumbering (else a run of one
@@ -154,6 +167,9 @@ def _permuted_rows(start, stop, indptr, indices, data, order, position, new_ptr,
         previous = -2
         for k in range(indptr[src], indptr[src + 1]):
             new = position[indices[k]]
+            if new < 0:
+                previous = -2
+                continue
             if new == previous + 1:
                 run_length[last] += 1
             else:
@@ -173,37 +189,45 @@ def _permuted_rows(start, stop, indptr, indices, data, order, position, new_ptr,
                 out += 1
 
 
-def permute_symmetric(A: sp.spmatrix, order: np.ndarray) -> sp.csr_matrix:
-    """P A P^T as a CSR matrix with sorted indices: entry (i, j) is A[order[i], order[j]].
-
-    Rows are shared among threads in fixed spans; the result does not depend on their number
-    (nothing is summed)."""
-    A = sp.csr_matrix(A)
-    n = A.shape[0]
-    if A.shape != (n, n) or order.shape != (n,):
-        raise ValueError(f"permute_symmetric needs a square matrix and an order of its size, not {A.shape} "
-                         f"and {order.shape}")
-    order = np.asarray(order, dtype=np.int64)
-    position = inverse_order(order)
-    lengths = np.diff(A.indptr)[order]
-    new_ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(lengths, out=new_ptr[1:])
-    index_type = np.int32 if A.nnz < np.iinfo(np.int32).max else np.int64
-    new_idx = np.empty(A.nnz, dtype=index_type)
-    new_val = np.empty(A.nnz, dtype=A.dtype)
+def _over_spans(n: int, work) -> None:
+    """work(start, stop) over fixed spans of n rows, shared among threads."""
     spans = [(s, min(s + 65536, n)) for s in range(0, n, 65536)]
-
-    def work(span: tuple[int, int]) -> None:
-        _permuted_rows(span[0], span[1], A.indptr, A.indices, A.data, order, position, new_ptr, new_idx,
-                       new_val)
-
     workers = worker_threads()
     if workers == 1 or len(spans) == 1:
         for span in spans:
-            work(span)
+            work(*span)
     else:
         with ThreadPoolExecutor(max_workers=workers) as pool:
-            list(pool.map(work, spans))
-    result = sp.csr_matrix((new_val, new_idx, new_ptr.astype(index_type)), shape=A.shape)
+            list(pool.map(lambda span: work(*span), spans))
+
+
+def permute_symmetric(A: sp.spmatrix, order: np.ndarray) -> sp.csr_matrix:
+    """A[order][:, order] as a CSR matrix with sorted indices: entry (i, j) is A[order[i], order[j]].
+
+    ``order`` holds distinct indices of A: all of them (P A P^T, a renumbering) or some (the
+    submatrix of those DOFs, in that order). Rows are shared among threads in fixed spans; the
+    result does not depend on their number (nothing is summed)."""
+    A = sp.csr_matrix(A)
+    n = A.shape[0]
+    order = np.asarray(order, dtype=np.int64)
+    m = order.size
+    if A.shape != (n, n) or order.ndim != 1 or m > n:
+        raise ValueError(f"permute_symmetric needs a square matrix and at most as many indices as its order, "
+                         f"not {A.shape} and {order.shape}")
+    position = inverse_order(order, n)
+    new_ptr = np.zeros(m + 1, dtype=np.int64)
+    if m == n:
+        np.cumsum(np.diff(A.indptr)[order], out=new_ptr[1:])
+    else:
+        counts = np.empty(m, dtype=np.int64)
+        _over_spans(m, lambda a, b: _kept_counts(a, b, A.indptr, A.indices, order, position, counts))
+        np.cumsum(counts, out=new_ptr[1:])
+    nnz = int(new_ptr[-1])
+    index_type = np.int32 if nnz < np.iinfo(np.int32).max else np.int64
+    new_idx = np.empty(nnz, dtype=index_type)
+    new_val = np.empty(nnz, dtype=A.dtype)
+    _over_spans(m, lambda a, b: _permuted_rows(a, b, A.indptr, A.indices, A.data, order, position, new_ptr,
+                                               new_idx, new_val))
+    result = sp.csr_matrix((new_val, new_idx, new_ptr.astype(index_type)), shape=(m, m))
     result.has_sorted_indices = True
     return result

@@ -41,9 +41,19 @@ def test_permute_symmetric_is_scipys_selection(n, node_order, unsorted):
     assert np.array_equal(inverse_order(order)[order], np.arange(n))
 
 
-def test_permute_symmetric_refuses_an_order_of_another_size():
-    with pytest.raises(ValueError, match="order of its size"):
-        permute_symmetric(_symmetric(30, 0.1, 0), np.arange(29))
+def test_permute_symmetric_selects_a_subset_in_its_order():
+    A = _symmetric(301, 0.05, 7)
+    keep = np.random.default_rng(2).permutation(301)[:200]  # a subset, in a new order
+    P = permute_symmetric(A, keep)
+    expected = A[keep][:, keep].sorted_indices()
+    assert P.shape == (200, 200) and P.has_sorted_indices
+    assert np.array_equal(P.indptr, expected.indptr) and np.array_equal(P.indices, expected.indices)
+    assert np.array_equal(P.data, expected.data)
+
+
+def test_permute_symmetric_refuses_more_indices_than_the_matrix_has():
+    with pytest.raises(ValueError, match="at most as many indices"):
+        permute_symmetric(_symmetric(30, 0.1, 0), np.arange(31))
 
 
 def test_locality_order_bands_a_scattered_mesh_and_keeps_node_groups(cylinder_model):
