@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
 import scipy.sparse as sp
@@ -23,6 +23,9 @@ from .kernels import scatter_isotropic_stiffness, scatter_scalar
 from .materials import Material
 from .mesh import Mesh
 from .progress import progress_bar
+
+if TYPE_CHECKING:
+    from .mass_properties import MassProperties
 
 Materials = Material | Mapping[str, Material]
 
@@ -110,15 +113,24 @@ def element_stiffness(mesh: Mesh, elements: np.ndarray, lam: np.ndarray, mu: np.
     return Ke
 
 
-def element_scalar_mass(mesh: Mesh, elements: np.ndarray, rho: np.ndarray) -> np.ndarray:
-    """Scalar consistent element mass M_s[e, a, b] = int rho Na Nb dV, kg."""
+def element_scalar_mass(mesh: Mesh, elements: np.ndarray, rho: np.ndarray, det: np.ndarray | None = None) -> np.ndarray:
+    """Scalar consistent element mass M_s[e, a, b] = int rho Na Nb dV, kg (``det``: the Jacobian
+    determinants at the mass rule's points, (e, q), if the caller has them)."""
     rule = mesh.element.mass_rule
-    det, _ = element_geometry(mesh, elements, rule.points)
+    if det is None:
+        det, _ = element_geometry(mesh, elements, rule.points)
     N = mesh.element.shape(rule.points)  # (q, n)
     n = N.shape[1]
     w = det * rule.weights * rho[:, None]  # (e, q)
     # einsum, not a BLAS product: BLAS kernels change their summation with the thread count
     return np.einsum("eq,qk->ek", w, (N[:, :, None] * N[:, None, :]).reshape(len(N), n * n)).reshape(-1, n, n)
+
+
+def _hrz_diagonal(Me: np.ndarray) -> np.ndarray:
+    """Each element's consistent diagonal scaled to the element's mass (e, n), kg."""
+    diag = np.einsum("eaa->ea", Me).copy()
+    diag *= (Me.sum(axis=(1, 2)) / diag.sum(axis=1))[:, None]
+    return diag
 
 
 def assemble_stiffness(
@@ -148,12 +160,33 @@ def assemble_scalar_mass(
     mesh: Mesh, materials: Materials, pattern: NodePattern | None = None, progress: bool = False
 ) -> sp.csr_matrix:
     """Scalar consistent mass M_s, shape (N, N), kg, with M = M_s (x) I3."""
+    return _assemble_mass(mesh, materials, pattern, progress)[0]
+
+
+def _assemble_mass(mesh: Mesh, materials: Materials, pattern: NodePattern | None, progress: bool):
+    """(M_s, mass properties, HRZ lumped mass per node (N,)) in one pass over the elements: the
+    properties and the lumped masses come from the same Jacobians and element masses (at
+    958 k DOF they took 5.3 and 4-7 s as passes of their own)."""
+    from .mass_properties import element_moments, from_moments  # (that module uses this one)
+
     pattern = pattern or node_pattern(mesh)
     _, _, rho = element_materials(mesh, materials)
+    rule = mesh.element.mass_rule
+    N = mesh.element.shape(rule.points)  # (q, n)
     data = np.zeros(pattern.nnz)
+    nodal = np.zeros(mesh.n_nodes)
+    totals = [0.0, 0.0, np.zeros(3), np.zeros((3, 3))]
     for el in element_chunks(mesh, "mass", progress):
-        scatter_scalar(mesh.cells[el], element_scalar_mass(mesh, el, rho[el]), pattern.indptr, pattern.indices, data)
-    return sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=(mesh.n_nodes,) * 2)
+        det, _ = element_geometry(mesh, el, rule.points)
+        cells = mesh.cells[el]
+        Me = element_scalar_mass(mesh, el, rho[el], det)
+        scatter_scalar(cells, Me, pattern.indptr, pattern.indices, data)
+        nodal += np.bincount(cells.ravel(), weights=_hrz_diagonal(Me).ravel(), minlength=mesh.n_nodes)
+        x = np.einsum("qn,eni->eqi", N, mesh.nodes[cells])
+        for i, part in enumerate(element_moments(x, det * rule.weights, rho[el])):
+            totals[i] = totals[i] + part
+    Ms = sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=(mesh.n_nodes,) * 2)
+    return Ms, from_moments(*totals), nodal
 
 
 def expand_to_dofs(scalar: sp.csr_matrix) -> sp.csr_matrix:
@@ -176,15 +209,14 @@ def lumped_mass(mesh: Mesh, materials: Materials) -> np.ndarray:
     """HRZ lumped mass per DOF, shape (3N,), kg.
 
     Each element's consistent diagonal is scaled to the element mass (Hinton, Rock and Zienkiewicz),
-    which keeps every nodal mass positive for Tet10, unlike row summing.
+    which keeps every nodal mass positive for Tet10, unlike row summing. (:func:`assemble` makes
+    the same along with the mass matrix: ``FEModel.lumped_nodal_mass``.)
     """
     _, _, rho = element_materials(mesh, materials)
     nodal = np.zeros(mesh.n_nodes)
     for el in element_chunks(mesh, "lumped mass", False):
-        Me = element_scalar_mass(mesh, el, rho[el])
-        diag = np.einsum("eaa->ea", Me)
-        diag *= (Me.sum(axis=(1, 2)) / diag.sum(axis=1))[:, None]
-        np.add.at(nodal, mesh.cells[el].ravel(), diag.ravel())
+        diag = _hrz_diagonal(element_scalar_mass(mesh, el, rho[el]))
+        nodal += np.bincount(mesh.cells[el].ravel(), weights=diag.ravel(), minlength=mesh.n_nodes)
     return np.repeat(nodal, 3)
 
 
@@ -204,11 +236,17 @@ class FEModel:
         1 M DOF).
     scalar_mass : csr_matrix, shape (N, N)
         M_s, kg; the rotating-body operators are built from it.
+    properties : MassProperties or None
+        Mass, centre of mass and inertia integrated with M_s (:func:`assemble` sets it).
+    lumped_nodal_mass : ndarray, shape (N,), or None
+        HRZ lumped mass per node, kg (:func:`lumped_mass` per node; :func:`assemble` sets it).
     """
 
     mesh: Mesh
     K: sp.csr_matrix
     scalar_mass: sp.csr_matrix
+    properties: "MassProperties | None" = None
+    lumped_nodal_mass: np.ndarray | None = None
 
     @functools.cached_property
     def M(self) -> sp.csr_matrix:
@@ -224,5 +262,5 @@ def assemble(mesh: Mesh, materials: Materials, progress: bool = False) -> FEMode
     """Stiffness and consistent mass of ``mesh`` (one verb for the common case)."""
     pattern = node_pattern(mesh)
     K = assemble_stiffness(mesh, materials, pattern, progress)
-    Ms = assemble_scalar_mass(mesh, materials, pattern, progress)
-    return FEModel(mesh, K, Ms)
+    Ms, properties, lumped = _assemble_mass(mesh, materials, pattern, progress)
+    return FEModel(mesh, K, Ms, properties, lumped)

@@ -38,33 +38,41 @@ class MassProperties:
         return self.inertia + self.mass * (d @ d * np.eye(3) - np.outer(d, d))
 
 
+def element_moments(x: np.ndarray, dV: np.ndarray, rho: np.ndarray) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """(volume m^3, mass kg, first moments (3,) kg m, second moments (3, 3) kg m^2) of elements
+    from their quadrature points x (e, q, 3), m, volume weights dV (e, q), m^3, and densities
+    rho (e,), kg/m^3."""
+    dm = dV * rho[:, None]
+    return (float(dV.sum()), float(dm.sum()), np.einsum("eq,eqi->i", dm, x),
+            np.einsum("eq,eqi,eqj->ij", dm, x, x))
+
+
+def from_moments(volume: float, mass: float, first: np.ndarray, second: np.ndarray) -> MassProperties:
+    """Mass properties from the summed :func:`element_moments`."""
+    com = first / mass
+    # second moment about the centre of mass, then I = tr(S) 1 - S
+    S = second - mass * np.outer(com, com)
+    return MassProperties(float(mass), com, np.trace(S) * np.eye(3) - S, float(volume))
+
+
 def mass_properties(mesh: Mesh, materials: Materials, chunk: int = 65536) -> MassProperties:
     """Integrate mass, first and second moments over the mesh with the element mass rule.
 
     The rule integrates the isoparametric geometry of straight Tet10 elements exactly, so the
-    result is the exact inertia of the meshed (not the CAD) geometry.
+    result is the exact inertia of the meshed (not the CAD) geometry. (:func:`fe.assembly.assemble`
+    integrates the same along with the mass matrix: ``FEModel.properties``.)
     """
     _, _, rho = element_materials(mesh, materials)
     rule = mesh.element.mass_rule
     N = mesh.element.shape(rule.points)  # (q, n)
-    volume, mass = 0.0, 0.0
-    first = np.zeros(3)
-    second = np.zeros((3, 3))
+    totals = [0.0, 0.0, np.zeros(3), np.zeros((3, 3))]
     for start in range(0, mesh.n_elements, chunk):
         el = np.arange(start, min(start + chunk, mesh.n_elements))
         det, _ = element_geometry(mesh, el, rule.points)
-        dV = det * rule.weights  # (e, q)
         x = np.einsum("qn,eni->eqi", N, mesh.nodes[mesh.cells[el]])
-        dm = dV * rho[el, None]
-        volume += dV.sum()
-        mass += dm.sum()
-        first += np.einsum("eq,eqi->i", dm, x)
-        second += np.einsum("eq,eqi,eqj->ij", dm, x, x)
-    com = first / mass
-    # second moment about the centre of mass, then I = tr(S) 1 - S
-    S = second - mass * np.outer(com, com)
-    inertia = np.trace(S) * np.eye(3) - S
-    return MassProperties(float(mass), com, inertia, float(volume))
+        for i, part in enumerate(element_moments(x, det * rule.weights, rho[el])):
+            totals[i] = totals[i] + part
+    return from_moments(*totals)
 
 
 def rigid_body_modes(nodes: np.ndarray, origin: np.ndarray | None = None) -> np.ndarray:

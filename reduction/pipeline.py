@@ -47,6 +47,11 @@ TREAD_RINGS = ("tread_ring_left", "tread_ring_right")
 #: 3.5 times the free frequencies (standard wheelset: free n = 2 at 372 Hz, clamped 1305-1930 Hz;
 #: with modes to 2 x 500 Hz the 500 Hz check showed 0.64 %, with modes to 4 x 500 Hz 0.11 %).
 CB_FMAX_FACTOR = 4.0
+#: relative Lanczos residual of the free-free search on the double-precision inertia-relief
+#: flexibility: eigenvalues to about its square, vectors with relative residuals about itself
+#: (the mixed-precision solve, whose vectors carry 5e-6 to 2e-5, serves reduction bases too).
+#: At 958 k DOF, 60 modes: 240 solves against 288 to the solver's default 1e-10
+FREE_MODES_LANCZOS_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -214,7 +219,8 @@ def _free_modes_to(K, M, R, n_modes: int | None, fmax_hz: float | None, solver, 
     fmax_hz; ``below``, the Sturm count of eigenvalues below fmax_hz, rigid modes included
     (:func:`fe.solvers.eigen.eigenvalues_below`), makes the one request all of those plus
     STURM_GUARD (and at least n_modes), and checks the result."""
-    kw = dict(solver=solver, rigid_modes=R, progress=progress, method=method, flexibility=flexibility)
+    kw = dict(solver=solver, rigid_modes=R, progress=progress, method=method, flexibility=flexibility,
+              lanczos_tol=FREE_MODES_LANCZOS_TOL)
     if fmax_hz is None:
         return free_modes(K, M, n_modes, **kw)
     n = max(n_modes or 0, 20 if below is None else below - R.shape[1] + STURM_GUARD)
@@ -269,7 +275,8 @@ def reduce_model(
         parts = [harmonic_loads(r, mesh.n_nodes, options.tread_harmonics) for r in rings]
         harmonic = sp.hstack([p[0] for p in parts]).tocsc()
         load_labels = [lab for p in parts for lab in p[1]]
-    props = mass_properties(mesh, materials)
+    props = fem.properties if fem.properties is not None else mass_properties(mesh, materials)
+    nodal_mass = fem.lumped_nodal_mass if fem.lumped_nodal_mass is not None else lumped_mass(mesh, materials)[0::3]
     solver = options.solver
 
     with step(f"coupling {len(interfaces)} interfaces", progress):
@@ -339,7 +346,7 @@ def reduce_model(
                                       progress=progress, extra_vectors=extra, fmax_hz=fmax_fixed)
             f_valid = options.fmax_hz or float(basis.retained_hz[-1]) / CB_FMAX_FACTOR
         check = None
-        points = _LabelPoints.of(mesh, materials, model)
+        points = _LabelPoints.of(mesh, nodal_mass, model)
         labels = points.labels(basis.vectors, basis.frequencies_hz, basis.n_rigid)
         if options.check_modes != 0:
             # the full model's modes the body claims to represent: all below f_valid (or a given count)
@@ -460,10 +467,11 @@ class _LabelPoints:
     T: sp.csr_matrix
 
     @classmethod
-    def of(cls, mesh: Mesh, materials: Materials, model: CoupledModel) -> "_LabelPoints":
+    def of(cls, mesh: Mesh, nodal_mass: np.ndarray, model: CoupledModel) -> "_LabelPoints":
+        """From the mesh, its HRZ lumped mass per node (N,) and the coupled model."""
         corners = np.unique(mesh.cells[:, :4])
-        return cls(mesh.nodes[corners], node_blocks(mesh)[corners], mesh.block_names,
-                   lumped_mass(mesh, materials)[0::3][corners], _rows(model.T, corners))
+        return cls(mesh.nodes[corners], node_blocks(mesh)[corners], mesh.block_names, nodal_mass[corners],
+                   _rows(model.T, corners))
 
     def labels(self, vectors: np.ndarray, frequencies_hz: np.ndarray, n_rigid: int = 0) -> list[str]:
         return mode_labels(self.coordinates, self.blocks, self.block_names, self.T @ vectors, frequencies_hz,

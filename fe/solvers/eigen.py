@@ -87,6 +87,9 @@ MIXED_REFINEMENT_TOL = 1e-4
 #: test cylinder, 8.6e-4 at 1.1 M DOF (the worst of 60 modes); modes mixed with another at 1e-3
 #: of its amplitude give 3e-2 on the cylinder
 MIXED_RESIDUAL_LIMIT = 1e-2
+#: double precision: the block Lanczos residual tolerance (relative), for full accuracy: the
+#: eigenvalues are then exact to rounding and the vectors' relative residuals about this
+DOUBLE_LANCZOS_TOL = 1e-10
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,9 +153,10 @@ def fix_signs(shapes: np.ndarray, overwrite: bool = False) -> np.ndarray:
 def _shift_invert(
     K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, solver: str | None, progress: bool,
     method: str = "block", deflate: np.ndarray | None = None, timings: dict | None = None, factor=None,
-    max_subspace: int | None = None,
+    max_subspace: int | None = None, tol: float = DOUBLE_LANCZOS_TOL,
 ) -> tuple[np.ndarray, np.ndarray, str, int]:
-    """The k eigenpairs nearest above ``sigma`` by shift-invert: 'block' Lanczos or 'arpack'.
+    """The k eigenpairs nearest above ``sigma`` by shift-invert: 'block' Lanczos (to ``tol``) or
+    'arpack'.
 
     ``factor`` is a factorisation of K - sigma M made by the caller (who keeps and frees it)."""
     n = K.shape[0]
@@ -172,7 +176,7 @@ def _shift_invert(
         if method == "block":
             vals, vecs, count = block_lanczos(
                 factor.solve, M, k, sigma, on_block=bar.update, deflate=deflate, timings=timings,
-                max_dim=max_subspace,
+                max_dim=max_subspace, tol=tol,
             )
         else:
             vals, vecs, count = _arpack(K, M, k, sigma, factor, bar)
@@ -324,6 +328,7 @@ def free_modes(
     precision: str = "auto",
     max_subspace: int | None = None,
     flexibility=None,
+    lanczos_tol: float = DOUBLE_LANCZOS_TOL,
 ) -> Modes:
     """The lowest ``n_modes`` elastic modes of an unsupported body, and its rigid-body modes.
 
@@ -362,6 +367,11 @@ def free_modes(
         (:class:`reduction.inertia_relief.InertiaRelief`). The search then runs at shift 0 on
         G M, whose rigid modes are exactly 0 rather than 1 / |shift|; ``rigid_modes`` are needed
         and are the rigid modes of the result, and ``shift`` is not used.
+    lanczos_tol
+        The relative Lanczos residual at which a double-precision block search stops (the mixed
+        search has its own, MIXED_LANCZOS_TOL). The eigenvalues' error is about its square, the
+        vectors' relative residual about itself: a reduction basis needs about 1e-6, which takes
+        a sixth fewer solves than the default.
 
     Raises
     ------
@@ -380,7 +390,7 @@ def free_modes(
             seconds = time.perf_counter() - t0
             modes = _free_modes(K_ordered, M_ordered, n_modes, shift, solver, rigid_tolerance, expected_rigid,
                                 progress, method, None if rigid_modes is None else np.asarray(rigid_modes)[order],
-                                None, precision, max_subspace, None)
+                                None, precision, max_subspace, None, lanczos_tol)
             del K_ordered, M_ordered
             t0 = time.perf_counter()
             position = inverse_order(order)
@@ -388,11 +398,11 @@ def free_modes(
             modes.timings["ordering"] = seconds + time.perf_counter() - t0
             return replace(modes, shapes=shapes, rigid_shapes=rigid_shapes)
     return _free_modes(K, M, n_modes, shift, solver, rigid_tolerance, expected_rigid, progress, method,
-                       rigid_modes, factor, precision, max_subspace, flexibility)
+                       rigid_modes, factor, precision, max_subspace, flexibility, lanczos_tol)
 
 
 def _free_modes(K, M, n_modes, shift, solver, rigid_tolerance, expected_rigid, progress, method, rigid_modes,
-                factor, precision, max_subspace, flexibility) -> Modes:
+                factor, precision, max_subspace, flexibility, lanczos_tol) -> Modes:
     """:func:`free_modes` in the DOF order given."""
     if flexibility is not None:
         if rigid_modes is None or factor is not None:
@@ -432,6 +442,7 @@ def _free_modes(K, M, n_modes, shift, solver, rigid_tolerance, expected_rigid, p
             vals, vecs, name, count = _shift_invert(
                 K, M, n_modes, shift, solver, progress, method, deflate=X, timings=timings,
                 factor=factor if flexibility is None else flexibility, max_subspace=max_subspace,
+                tol=lanczos_tol,
             )
         vals = np.concatenate([energy, vals])
         parts = [X, vecs]  # the deflated rigid modes, then the solver's (not stacked: half a GB at 1.1 M DOF)
@@ -439,7 +450,7 @@ def _free_modes(K, M, n_modes, shift, solver, rigid_tolerance, expected_rigid, p
     else:
         k = n_modes + expected_rigid
         vals, vecs, name, count = _shift_invert(K, M, k, shift, solver, progress, method, timings=timings,
-                                                factor=factor, max_subspace=max_subspace)
+                                                factor=factor, max_subspace=max_subspace, tol=lanczos_tol)
         parts = [vecs]
     rigid = np.abs(vals) < threshold
     n_rigid = int(rigid.sum())

@@ -16,14 +16,13 @@ solvers that use it renumber on entry and give their results back in the caller'
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 import scipy.sparse as sp
 from numba import njit
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from .dense import worker_threads
+from .dense import over_chunks
+from .sparse_kernels import ROWS
 
 #: matrices smaller than this are not renumbered (their blocks fit in cache whatever the order)
 MIN_ORDERED_SIZE = 20_000
@@ -189,18 +188,6 @@ def _permuted_rows(start, stop, indptr, indices, data, order, position, new_ptr,
                 out += 1
 
 
-def _over_spans(n: int, work) -> None:
-    """work(start, stop) over fixed spans of n rows, shared among threads."""
-    spans = [(s, min(s + 65536, n)) for s in range(0, n, 65536)]
-    workers = worker_threads()
-    if workers == 1 or len(spans) == 1:
-        for span in spans:
-            work(*span)
-    else:
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            list(pool.map(lambda span: work(*span), spans))
-
-
 def permute_symmetric(A: sp.spmatrix, order: np.ndarray) -> sp.csr_matrix:
     """A[order][:, order] as a CSR matrix with sorted indices: entry (i, j) is A[order[i], order[j]].
 
@@ -220,14 +207,14 @@ def permute_symmetric(A: sp.spmatrix, order: np.ndarray) -> sp.csr_matrix:
         np.cumsum(np.diff(A.indptr)[order], out=new_ptr[1:])
     else:
         counts = np.empty(m, dtype=np.int64)
-        _over_spans(m, lambda a, b: _kept_counts(a, b, A.indptr, A.indices, order, position, counts))
+        over_chunks(m, lambda a, b: _kept_counts(a, b, A.indptr, A.indices, order, position, counts), ROWS)
         np.cumsum(counts, out=new_ptr[1:])
     nnz = int(new_ptr[-1])
     index_type = np.int32 if nnz < np.iinfo(np.int32).max else np.int64
     new_idx = np.empty(nnz, dtype=index_type)
     new_val = np.empty(nnz, dtype=A.dtype)
-    _over_spans(m, lambda a, b: _permuted_rows(a, b, A.indptr, A.indices, A.data, order, position, new_ptr,
-                                               new_idx, new_val))
+    over_chunks(m, lambda a, b: _permuted_rows(a, b, A.indptr, A.indices, A.data, order, position, new_ptr,
+                                               new_idx, new_val), ROWS)
     result = sp.csr_matrix((new_val, new_idx, new_ptr.astype(index_type)), shape=(m, m))
     result.has_sorted_indices = True
     return result

@@ -17,10 +17,15 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
+from .dense import over_chunks
+
+#: rows per chunk of the compiled row loops, shared among threads
+ROWS = 65536
+
 
 @njit(cache=True, nogil=True)
-def _sum_row_counts(a_ptr, a_idx, b_ptr, b_idx, counts):
-    for row in range(counts.size):
+def _sum_row_counts(start, stop, a_ptr, a_idx, b_ptr, b_idx, counts):
+    for row in range(start, stop):
         i, i_end = a_ptr[row], a_ptr[row + 1]
         j, j_end = b_ptr[row], b_ptr[row + 1]
         c = 0
@@ -37,8 +42,8 @@ def _sum_row_counts(a_ptr, a_idx, b_ptr, b_idx, counts):
 
 
 @njit(cache=True, nogil=True)
-def _sum_rows(a_ptr, a_idx, a_val, b_ptr, b_idx, b_val, beta, ptr, idx, val):
-    for row in range(ptr.size - 1):
+def _sum_rows(start, stop, a_ptr, a_idx, a_val, b_ptr, b_idx, b_val, beta, ptr, idx, val):
+    for row in range(start, stop):
         i, i_end = a_ptr[row], a_ptr[row + 1]
         j, j_end = b_ptr[row], b_ptr[row + 1]
         k = ptr[row]
@@ -74,14 +79,17 @@ def linear_combination(A: sp.spmatrix, B: sp.spmatrix, beta: float) -> sp.csr_ma
     if A.shape != B.shape:
         raise ValueError(f"shapes {A.shape} and {B.shape} differ")
     A, B = _sorted_csr(A), _sorted_csr(B)
-    counts = np.empty(A.shape[0], dtype=np.int64)
-    _sum_row_counts(A.indptr, A.indices, B.indptr, B.indices, counts)
+    n = A.shape[0]
+    counts = np.empty(n, dtype=np.int64)
+    # rows shared among threads (each row's result is its own: the same bits with any number)
+    over_chunks(n, lambda a, b: _sum_row_counts(a, b, A.indptr, A.indices, B.indptr, B.indices, counts), ROWS)
     indptr = np.zeros(A.shape[0] + 1, dtype=np.int64)
     np.cumsum(counts, out=indptr[1:])
     index_type = np.int32 if A.shape[1] < 2**31 else np.int64
     indices = np.empty(indptr[-1], dtype=index_type)
     data = np.empty(indptr[-1], dtype=np.float64)
-    _sum_rows(A.indptr, A.indices, A.data, B.indptr, B.indices, B.data, float(beta), indptr, indices, data)
+    over_chunks(n, lambda a, b: _sum_rows(a, b, A.indptr, A.indices, A.data, B.indptr, B.indices, B.data, float(beta),
+                                          indptr, indices, data), ROWS)
     if indptr[-1] < 2**31:
         indptr = indptr.astype(np.int32)
     out = sp.csr_matrix((data, indices, indptr), shape=A.shape)

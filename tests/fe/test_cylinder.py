@@ -60,6 +60,17 @@ def test_mass_properties_match_the_solid_cylinder(cylinder_model):
     assert np.allclose(props.inertia, expected, rtol=3e-4, atol=1e-4 * expected.max())
     # the assembled mass matrix carries the same mass in each direction
     assert relative(cylinder_model.scalar_mass.sum(), props.mass) < 1e-12
+    # and the assembly integrated the same properties along with it
+    along = cylinder_model.properties
+    assert relative(along.mass, props.mass) < 1e-13 and relative(along.volume, props.volume) < 1e-13
+    assert np.allclose(along.centre_of_mass, props.centre_of_mass, rtol=0, atol=1e-13)
+    assert np.allclose(along.inertia, props.inertia, rtol=1e-12, atol=0)
+    # M_s integrates x x^T exactly as the quadrature does: the second moments from the matrix itself
+    X = cylinder_model.mesh.nodes
+    second = X.T @ (cylinder_model.scalar_mass @ X)
+    com = along.centre_of_mass
+    S = second - along.mass * np.outer(com, com)
+    assert np.allclose(np.trace(S) * np.eye(3) - S, along.inertia, rtol=1e-10, atol=1e-10 * along.inertia.max())
 
 
 def observed_rate(sizes, errors):
@@ -93,3 +104,4 @@ def test_hrz_lumped_mass_is_positive_and_complete(order):
     lumped = lumped_mass(fem.mesh, STEEL)
     assert (lumped > 0).all()
     assert relative(lumped.sum() / 3, fem.scalar_mass.sum()) < 1e-12
+    assert np.array_equal(fem.lumped_nodal_mass, lumped[0::3])  # what the assembly made along with M_s
