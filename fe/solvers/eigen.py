@@ -47,6 +47,7 @@ from wheelflex.threads import reproducible_dense_algebra
 
 from ..progress import counter
 from .constraints import Constraints
+from .dense import over_chunks
 from .block_lanczos import block_lanczos, m_orthonormalise
 from .linear import default_solver, factorize
 from .ordering import inverse_order, locality_order, permute_symmetric
@@ -138,11 +139,24 @@ class Modes:
 
 
 def fix_signs(shapes: np.ndarray, overwrite: bool = False) -> np.ndarray:
-    """Flip each column so that its largest-magnitude entry is positive (a documented, stable rule).
+    """Flip each column so that its largest-magnitude entry is positive (a documented, stable rule:
+    the first such entry where several tie).
 
     ``overwrite``: flip the columns of ``shapes`` in place and return it."""
-    idx = np.argmax(np.abs(shapes), axis=0)
-    signs = np.sign(shapes[idx, np.arange(shapes.shape[1])])
+    m = shapes.shape[1]
+
+    def largest(a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        # by row chunks, shared among threads: |shapes| whole was a copy of the block (0.5 GB
+        # and 0.6 s with the argmax at 1.1 M DOF, 60 modes)
+        chunk = np.abs(shapes[a:b])
+        rows = np.argmax(chunk, axis=0)
+        return rows + a, chunk[rows, np.arange(m)]
+
+    parts = over_chunks(shapes.shape[0], largest)
+    rows = np.array([p[0] for p in parts])
+    values = np.array([p[1] for p in parts])
+    idx = rows[np.argmax(values, axis=0), np.arange(m)]  # (argmax: the first chunk where chunks tie)
+    signs = np.sign(shapes[idx, np.arange(m)])
     signs[signs == 0] = 1.0
     if overwrite:
         shapes *= signs
@@ -193,7 +207,7 @@ def _shift_invert(
 
 def _mixed_shift_invert(
     K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, progress: bool, deflate: np.ndarray, timings: dict,
-    zero_level: float, required: bool, max_subspace: int | None = None,
+    zero_level: float, required: bool, max_subspace: int | None = None, scale: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, str, int, float] | None:
     """The k lowest eigenpairs outside ``deflate``: single-precision Lanczos, exact refinement.
 
@@ -203,7 +217,8 @@ def _mixed_shift_invert(
     solves in double precision."""
     n = K.shape[0]
     guard = min(max(4, k // 6), n - k - deflate.shape[1] - 1)
-    sigma = min(sigma, -MIXED_SHIFT_SCALE * float(np.mean(K.diagonal() / M.diagonal())))
+    scale = stiffness_scale(K, M) if scale is None else scale
+    sigma = min(sigma, -MIXED_SHIFT_SCALE * scale)
     t0 = time.perf_counter()
     try:
         factor = factorize(linear_combination(K, M, -sigma), spd=True, solver="pardiso", precision="single")
@@ -255,9 +270,15 @@ def _arpack(K, M, k, sigma, factor, bar) -> tuple[np.ndarray, np.ndarray, int]:
     return vals, vecs, count[0]
 
 
-def rigid_threshold(K: sp.spmatrix, M: sp.spmatrix, rigid_tolerance: float) -> float:
-    """omega^2 below which a mode counts as rigid: a fraction of the model's own scale diag K / diag M."""
-    return rigid_tolerance * float(np.mean(K.diagonal() / M.diagonal()))
+def stiffness_scale(K: sp.spmatrix, M: sp.spmatrix) -> float:
+    """The model's own omega^2 scale, mean(diag K / diag M), rad^2/s^2."""
+    return float(np.mean(K.diagonal() / M.diagonal()))
+
+
+def rigid_threshold(K: sp.spmatrix, M: sp.spmatrix, rigid_tolerance: float, scale: float | None = None) -> float:
+    """omega^2 below which a mode counts as rigid: a fraction of the model's own scale diag K / diag M
+    (``scale``, :func:`stiffness_scale`, where the caller has it)."""
+    return rigid_tolerance * (stiffness_scale(K, M) if scale is None else scale)
 
 
 #: modes asked for beyond a Sturm count, so that the highest one found lies above the range
@@ -419,7 +440,8 @@ def _free_modes(K, M, n_modes, shift, solver, rigid_tolerance, expected_rigid, p
                          "or flexibility")
     mixed = precision == "mixed" or (precision == "auto" and mixed_applies)
     timings: dict = {}
-    threshold = rigid_threshold(K, M, rigid_tolerance)
+    scale = stiffness_scale(K, M)
+    threshold = rigid_threshold(K, M, rigid_tolerance, scale)
     if rigid_modes is not None and (method == "block" or flexibility is not None):
         # (with a flexibility, ARPACK too searches the elastic modes only: G M R = 0)
         X = np.asarray(rigid_modes, dtype=float)
@@ -435,7 +457,7 @@ def _free_modes(K, M, n_modes, shift, solver, rigid_tolerance, expected_rigid, p
             if n_modes >= K.shape[0] - X.shape[1] - 1:
                 raise SolverError(f"{n_modes} modes requested but the model has only {K.shape[0]} free DOFs")
             result = _mixed_shift_invert(K, M, n_modes, shift, progress, X, timings, threshold,
-                                         required=precision == "mixed", max_subspace=max_subspace)
+                                         required=precision == "mixed", max_subspace=max_subspace, scale=scale)
         if result is not None:
             vals, vecs, name, count, shift = result
         else:
