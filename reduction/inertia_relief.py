@@ -55,14 +55,32 @@ def held_on(K: sp.spmatrix, dofs: np.ndarray) -> sp.csr_matrix:
     """K with the rows and columns of ``dofs`` replaced by those of the identity: a system of
     the full size whose solution is zero at ``dofs`` and K's restricted one elsewhere (for a
     right-hand side that is zero at ``dofs``). Solves then need no gather or scatter of the
-    free rows, each an (n, k) copy."""
+    free rows, each an (n, k) copy.
+
+    K's pattern is kept (the cleared entries stay as explicit zeros, so the held matrix is made
+    of the same whole 3 x 3 node blocks for PARDISO's block form), and the unit diagonal goes
+    into K's own diagonal entries: one copy of K and one pass over its column indices, where
+    ``np.isin`` over them and scipy's sum with the identity took 3-4 s at 958 k DOF."""
     A = sp.csr_matrix(K, dtype=float, copy=True)
+    if not A.has_sorted_indices:
+        A.sort_indices()
     dofs = np.asarray(dofs, dtype=np.int64)
+    held = np.zeros(A.shape[0], dtype=bool)
+    held[dofs] = True
+    A.data[held[A.indices]] = 0.0  # the columns
+    missing = []
     for d in dofs:
-        A.data[A.indptr[d]:A.indptr[d + 1]] = 0.0
-    A.data[np.isin(A.indices, dofs)] = 0.0
-    A.eliminate_zeros()
-    return (A + sp.csr_matrix((np.ones(dofs.size), (dofs, dofs)), shape=A.shape)).tocsr()
+        a, b = A.indptr[d], A.indptr[d + 1]
+        A.data[a:b] = 0.0  # the row
+        k = a + int(np.searchsorted(A.indices[a:b], d))
+        if k < b and A.indices[k] == d:
+            A.data[k] = 1.0
+        else:
+            missing.append(d)
+    if missing:  # (no stored diagonal entry: add one)
+        missing = np.array(missing, dtype=np.int64)
+        A = (A + sp.csr_matrix((np.ones(missing.size), (missing, missing)), shape=A.shape)).tocsr()
+    return A
 
 
 def unit_loads(n: int, dofs: np.ndarray) -> np.ndarray:

@@ -7,7 +7,7 @@ from fe.mass_properties import rigid_body_modes
 from fe.solvers import Constraints, free_modes, solve_static
 from fe.solvers.constraints import dofs_of
 from reduction.inertia_relief import (
-    inertia_relief_modes, modal_residual_flexibility, statically_determinate_support, unit_loads,
+    held_on, inertia_relief_modes, modal_residual_flexibility, statically_determinate_support, unit_loads,
 )
 
 
@@ -130,3 +130,28 @@ def test_free_modes_to_a_frequency_follow_the_sturm_count(cylinder_model, rigid)
     assert modes.frequencies_hz.size == below - 6 + 2  # the count and its guard: one solve, no doubling
     with pytest.raises(SolverError, match="a mode was missed"):
         _free_modes_to(K, M, rigid, None, fmax, None, False, below=below + 1)
+
+
+@pytest.mark.parametrize("stored_diagonal", [True, False])
+def test_held_on_replaces_the_rows_and_columns_by_the_identitys(stored_diagonal):
+    """Dense reference: rows and columns of the held DOFs zero, their diagonal one; K's pattern
+    kept where its diagonal is stored (an entry is added where it is not)."""
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(5)
+    A = sp.random(60, 60, density=0.2, random_state=rng, format="csr")
+    A = (A + A.T + sp.identity(60)).tocsr()
+    if not stored_diagonal:
+        A.setdiag(0.0)
+        A.eliminate_zeros()
+    held = np.array([4, 30, 59])
+    before = A.toarray()
+    H = held_on(A, held)
+    expected = A.toarray()
+    expected[held, :] = 0.0
+    expected[:, held] = 0.0
+    expected[held, held] = 1.0
+    assert np.array_equal(H.toarray(), expected)
+    if stored_diagonal:
+        assert np.array_equal(H.indptr, A.indptr) and np.array_equal(H.indices, A.indices)  # K's pattern
+    assert np.array_equal(A.toarray(), before)  # K itself is left as it was
