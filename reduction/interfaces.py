@@ -347,9 +347,10 @@ def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray) -> sp.csr_mat
     """T^T A T for a symmetric A and a T whose rows at the DOFs ``free`` are unit vectors onto the
     first len(free) coupled DOFs, in order, and whose other rows E, those of the eliminated DOFs
     (d), hold the interface couplings: A_ff, widened, plus E^T A_df, its transpose A_fd E, and
-    E^T A_dd E, which involve only the few eliminated DOFs. A_ff is taken by one compiled
-    selection (:func:`fe.solvers.ordering.permute_symmetric`, 0.5 s at 958 k DOF where scipy's
-    row and column selections took 2.6 s) and the sum by one merge."""
+    E^T A_dd E, which involve only the few eliminated DOFs. A_ff is taken in q's order by one
+    compiled selection (:func:`fe.solvers.ordering.permute_symmetric`, about 0.7 s for the K of a
+    958 k-DOF wheelset, where scipy's row and then column selections made a copy of nearly all of
+    A between them) and the sum by one merge."""
     A = sp.csr_matrix(A)
     n = T.shape[1]
     is_eliminated = np.ones(A.shape[0], dtype=bool)
