@@ -203,7 +203,13 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
     solved_pieces = S_inv @ vectors
     data = dict(
         m=m,
-        solved_force=S_inv @ f, solved_response=np.ascontiguousarray(np.hstack([S_inv @ C, S_inv @ K])),
+        # [S⁻¹C  S⁻¹K] stored in single precision (sums in double): the step's largest product reads
+        # half the bytes (13.1-13.4 against 14.5-14.9 µs a step, 126 modes). Rounding it is a fixed
+        # relative change of about 6e-8 in the linear model's damping and stiffness, four orders
+        # below generalized-α's own period error at the highest modes, (ωh)²/12 ≈ 3e-3 at 3 kHz and
+        # h = 10 µs (the flat impact's peak force moved by 1.6e-7 relative)
+        solved_force=S_inv @ f,
+        solved_response=np.ascontiguousarray(np.hstack([S_inv @ C, S_inv @ K]), dtype=np.float32),
         unbalance=unbalance, unbalance_solved=np.ascontiguousarray(unbalance @ S_inv.T),
         piece_vectors=vectors, piece_shapes=np.ascontiguousarray(elastic_pieces),
         piece_solved=np.ascontiguousarray(solved_pieces.T), piece_gram=np.ascontiguousarray(vectors.T @ solved_pieces),

@@ -530,7 +530,8 @@ def _matvec(A, x, out, accumulate):
 def _free_response(response, predicted, out):
     """out = response @ predicted, four rows at a time: each pass over ``predicted`` then serves
     four rows, which makes this (n, 2n) product memory-bound instead of latency-bound
-    (6.9 against 9.7 µs for n = 136 here)."""
+    (6.9 against 9.7 µs for n = 136 here). ``response`` may be float32 (half the bytes to read);
+    the sums are in float64."""
     n, cols = response.shape
     i = 0
     while i + 4 <= n:
@@ -645,9 +646,9 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             out_t, out_x, out_v, out_contact, out_journal, peak):
     """Advance ``n_steps`` steps of h (s) from t = first_step h, in place on x, v, v̇, a and g; record
     every ``record_every``-th step into the out arrays (from row 0). ``solved_response`` (n, 2n) is
-    [S⁻¹C  S⁻¹K], ``piece_solved`` (pieces, n) holds S⁻¹ E_p and ``piece_gram`` (pieces, pieces)
-    E_pᵀ S⁻¹ E_q for every piece, so a step gathers what its active pieces need instead of forming
-    S⁻¹ Lᵀ. Returns (records, Newton iterations, status): status 0, or the step (1-based) whose
+    [S⁻¹C  S⁻¹K] (float32 or float64), ``piece_solved`` (pieces, n) holds S⁻¹ E_p and
+    ``piece_gram`` (pieces, pieces) E_pᵀ S⁻¹ E_q for every piece, so a step gathers what its active
+    pieces need instead of forming S⁻¹ Lᵀ. Returns (records, Newton iterations, status): status 0, or the step (1-based) whose
     Newton iteration failed.
 
     Per step: the free response A₀, the rows and Z, then the linear rows (journals, couplings)
