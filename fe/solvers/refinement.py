@@ -19,6 +19,7 @@ import time
 from typing import Callable
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 
 from wheelflex.errors import SolverError
@@ -28,8 +29,17 @@ from .dense import tall_gram, tall_matmul, tall_rmul_inplace, tall_subtract
 from .products import block_product
 
 
+#: a start basis B with |B^T M B - I| up to this is used as it is (the Ritz pairs from the pencil
+#: (B^T K B, B^T M B)) instead of being M-orthonormalised first: the projections of the
+#: corrections against it, two passes of T -= B (M B)^T T, then leave a part of about this squared
+#: along B (1e-12). A single-precision search's Ritz vectors depart by about 1e-7; their
+#: orthonormalisation took 0.8 s at 1.1 M DOF, 70 vectors
+NEARLY_ORTHONORMAL = 1e-6
+
+
 def _project_out(T: np.ndarray, bases: list[tuple[np.ndarray, np.ndarray]]) -> None:
-    """T -= B (MB)^T T for each M-orthonormal pair (B, MB), twice (classical Gram-Schmidt, repeated)."""
+    """T -= B (MB)^T T for each pair (B, MB), twice (classical Gram-Schmidt, repeated): B M-orthonormal,
+    or within NEARLY_ORTHONORMAL of it, whose first pass's leftover the second removes."""
     for _ in range(2):
         for B, MB in bases:
             if B.shape[1]:
@@ -119,11 +129,16 @@ def rayleigh_ritz_refinement(
     # needs a new basis): rotating three tall blocks after every projection cost as much as
     # the products themselves and held three more blocks in memory.
     MB = M @ B
-    if np.abs(tall_gram(B, MB) - np.eye(m)).max() > 1e-10:  # double-precision Lanczos Ritz vectors already are
+    BMB = tall_gram(B, MB)
+    departure = np.abs(BMB - np.eye(m)).max()
+    if departure > NEARLY_ORTHONORMAL:
         B, MB = m_orthonormalise_gram(B, MB, overwrite=True)
+        BMB = np.eye(m)
     KB = K @ B
     BKB = tall_gram(B, KB)
-    theta, Y = np.linalg.eigh(0.5 * (BKB + BKB.T))
+    # the Ritz pairs of the pencil (B^T K B, B^T M B): Y^T (B^T M B) Y = I makes X = B Y
+    # M-orthonormal however far B is (within NEARLY_ORTHONORMAL) from it
+    theta, Y = sla.eigh(0.5 * (BKB + BKB.T), 0.5 * (BMB + BMB.T))
     n_solves = 0
     change = np.inf
     for step in range(1, max_steps + 1):
