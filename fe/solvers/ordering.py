@@ -16,6 +16,11 @@ solvers that use it renumber on entry and give their results back in the caller'
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import tempfile
+
 import numpy as np
 import scipy.sparse as sp
 from numba import njit
@@ -218,3 +223,188 @@ def permute_symmetric(A: sp.spmatrix, order: np.ndarray) -> sp.csr_matrix:
     result = sp.csr_matrix((new_val, new_idx, new_ptr.astype(index_type)), shape=(m, m))
     result.has_sorted_indices = True
     return result
+
+
+
+#: matrices with fewer node blocks than this keep PARDISO's own ordering: at 196 k DOF (65 k
+#: blocks) METIS's order gave 2.6 % fewer factor entries and the same time, at 1.1 M DOF a tenth
+#: fewer and a quarter less time (see nested_dissection)
+MIN_DISSECTED_BLOCKS = 20_000
+
+
+@njit(cache=True, nogil=True)
+def _symmetric_off_diagonal(indptr, indices, n):
+    """The adjacency (ptr, idx) of the symmetric pattern of an upper triangle (ptr, indices),
+    diagonal left out, columns in order: row p lists the q < p whose rows list p (in row order),
+    then the q > p of its own row."""
+    counts = np.zeros(n + 1, dtype=np.int64)
+    for p in range(n):
+        for k in range(indptr[p], indptr[p + 1]):
+            q = indices[k]
+            if q != p:
+                counts[p + 1] += 1
+                counts[q + 1] += 1
+    for p in range(n):
+        counts[p + 1] += counts[p]
+    idx = np.empty(counts[n], dtype=np.int64)
+    fill = counts[:n].copy()
+    for p in range(n):  # the lower part first: rows p < q, in increasing p, land in row q's head
+        for k in range(indptr[p], indptr[p + 1]):
+            q = indices[k]
+            if q > p:
+                idx[fill[q]] = p
+                fill[q] += 1
+    for p in range(n):  # then each row's own upper columns, already in order
+        for k in range(indptr[p], indptr[p + 1]):
+            q = indices[k]
+            if q > p:
+                idx[fill[p]] = q
+                fill[p] += 1
+    return counts, idx
+
+
+@njit(cache=True, nogil=True)
+def _without_diagonal(ptr, idx):
+    """A symmetric adjacency (ptr, idx) with its self-loops dropped (METIS takes none)."""
+    n = ptr.size - 1
+    out_ptr = np.zeros(n + 1, dtype=np.int64)
+    out_idx = np.empty(idx.size, dtype=np.int64)
+    count = 0
+    for p in range(n):
+        for k in range(ptr[p], ptr[p + 1]):
+            if idx[k] != p:
+                out_idx[count] = idx[k]
+                count += 1
+        out_ptr[p + 1] = count
+    return out_ptr, out_idx[:count]
+
+
+def _metis_order(ptr: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
+    """METIS's nested-dissection order of the graph (ptr, idx) (symmetric, no self-loops), or
+    None without pymetis or below MIN_DISSECTED_BLOCKS vertices."""
+    if ptr.size - 1 < MIN_DISSECTED_BLOCKS:
+        return None
+    try:
+        import pymetis
+    except ImportError:
+        return None
+    order, _ = pymetis.nested_dissection(adjacency=pymetis.CSRAdjacency(ptr, idx))
+    return np.asarray(order, dtype=np.int64)
+
+
+def nested_dissection(indptr: np.ndarray, indices: np.ndarray) -> np.ndarray | None:
+    """METIS's nested-dissection fill-reducing order (pymetis) of the symmetric matrix whose upper
+    triangle has the pattern (indptr, indices), or None where pymetis is not installed or the
+    matrix is small (MIN_DISSECTED_BLOCKS): ``order[i]`` is the row that comes i-th (PARDISO's
+    ``perm`` with iparm[4] = 1).
+
+    Why not PARDISO's own METIS: on the node graph of the 1.1 M-DOF benchmark wheelset (365 k
+    blocks of 3 x 3) METIS 5 with its default options gave a single-precision factor of 846 M
+    entries against PARDISO's 934 M (920 M from PARDISO on the DOF graph), and PARDISO factorised
+    it in 24.5 s against 34.0 s, its 16-column solves in 1.75 against 1.90 s; the ordering took
+    5.3 s and PARDISO's analysis then 0.8 s, against 4.9 s for its analysis with its own
+    ordering. The order is deterministic (METIS's fixed seed): factors and solves keep their bits
+    from run to run. pymetis releases the interpreter while METIS runs, so a caller can order in
+    a thread while it prepares the matrix (:func:`node_nested_dissection`)."""
+    n = indptr.size - 1
+    if n < MIN_DISSECTED_BLOCKS:
+        return None
+    return _metis_order(*_symmetric_off_diagonal(indptr, indices, n))
+
+
+def _node_adjacency(A: sp.spmatrix) -> tuple[np.ndarray, np.ndarray] | None:
+    """The node graph (ptr, idx), without self-loops, of a CSR matrix over node-interleaved DOFs,
+    or None where it is not one or is below MIN_DISSECTED_BLOCKS nodes."""
+    A = sp.csr_matrix(A)
+    if A.shape[0] % 3 or A.shape[0] // 3 < MIN_DISSECTED_BLOCKS:
+        return None
+    if not A.has_sorted_indices:
+        A = A.sorted_indices()
+    ptr, idx = _node_graph(A.indptr, A.indices, A.shape[0] // 3)
+    return _without_diagonal(ptr, idx)
+
+
+def node_nested_dissection(A: sp.spmatrix) -> np.ndarray | None:
+    """:func:`nested_dissection` of the node graph of a structurally symmetric CSR matrix over
+    node-interleaved DOFs (3 per node), or None where its size is not a multiple of three.
+
+    The order is of the node blocks, as PARDISO's block form takes it; it serves any matrix of
+    the same node pattern (K - sigma M of a K, whatever entries the sum cancels), so an eigen solve
+    orders K's in a thread while it forms K - sigma M."""
+    graph = _node_adjacency(A)
+    return None if graph is None else _metis_order(*graph)
+
+
+#: the child process of :class:`BackgroundDissection`: the graph from the .npz file named by its
+#: argument, METIS's order out on stdout
+_METIS_CHILD = """
+import sys
+import numpy as np
+import pymetis
+graph = np.load(sys.argv[1])
+order, _ = pymetis.nested_dissection(adjacency=pymetis.CSRAdjacency(graph["ptr"], graph["idx"]))
+sys.stdout.buffer.write(np.asarray(order, dtype=np.int64).tobytes())
+"""
+
+
+class BackgroundDissection:
+    """:func:`node_nested_dissection` of A computed in a child process while the caller goes on;
+    :meth:`result` waits for it.
+
+    Why a process: pymetis holds the interpreter lock while METIS runs (5-6 s at 1.1 M DOF), so
+    in a thread it stalled every other thread of the process, the caller's included (M's
+    renumbering beside it took 6.2 s instead of 0.7 s). Started after K is renumbered, METIS runs
+    beside the renumbering of M and the forming of K - sigma M and its block form. The graph goes
+    to the child in a temporary file (a pipe would let a child that died kill this process with
+    SIGPIPE where that signal is not ignored, as in pytest-xdist's workers). Where the child
+    cannot run or fails (no interpreter at ``sys.executable``, no pymetis there) the order is made
+    in this process instead, so the result is the same."""
+
+    def __init__(self, A: sp.spmatrix) -> None:
+        self._graph = _node_adjacency(A)
+        self._process = None
+        self._path = None
+        if self._graph is None:
+            return
+        try:
+            handle, self._path = tempfile.mkstemp(suffix=".npz", prefix="wheelflex-graph-")
+            with os.fdopen(handle, "wb") as stream:
+                np.savez(stream, ptr=self._graph[0], idx=self._graph[1])
+            self._process = subprocess.Popen([sys.executable, "-c", _METIS_CHILD, self._path],
+                                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                             stderr=subprocess.DEVNULL)
+        except OSError:
+            self._process = None
+
+    def _remove(self) -> None:
+        if self._path is not None:
+            try:
+                os.unlink(self._path)
+            except OSError:
+                pass
+            self._path = None
+
+    def result(self) -> np.ndarray | None:
+        """The order of the node blocks (or None where A is small or not node-interleaved)."""
+        if self._graph is None:
+            return None
+        try:
+            if self._process is not None:
+                out = self._process.stdout.read()
+                self._process.stdout.close()
+                if self._process.wait() == 0 and len(out) == 8 * (self._graph[0].size - 1):
+                    self._graph = None
+                    return np.frombuffer(out, dtype=np.int64).copy()
+                self._process = None
+            order = _metis_order(*self._graph)
+            self._graph = None
+            return order
+        finally:
+            self._remove()
+
+    def __del__(self) -> None:
+        if getattr(self, "_process", None) is not None and self._process.poll() is None:
+            self._process.kill()
+            self._process.wait()
+        if getattr(self, "_path", None) is not None:
+            self._remove()

@@ -87,3 +87,41 @@ def test_free_modes_are_the_same_in_the_callers_order(cylinder_model, monkeypatc
     assert np.abs(residual).max() < 1e-4 * np.abs(K @ ordered.shapes).max()
     assert ordered.rigid_shapes.shape == plain.rigid_shapes.shape
     assert np.abs(ordered.rigid_shapes.T @ (M @ ordered.rigid_shapes) - np.eye(6)).max() < 1e-9
+
+
+def test_nested_dissection_orders_the_node_blocks_for_pardiso(cylinder_model, monkeypatch):
+    """METIS's order of the node graph: a permutation of the node blocks, the same from the upper
+    block triangle PARDISO reads as from the whole matrix and from run to run, and a factor in that
+    order solves as PARDISO's own does."""
+    pytest.importorskip("pymetis")
+    from fe.solvers import linear
+
+    if "pardiso" not in linear.available_solvers():
+        pytest.skip("needs MKL PARDISO")
+    monkeypatch.setattr(ordering, "MIN_DISSECTED_BLOCKS", 1000)
+    K = permute_symmetric(cylinder_model.K, locality_order(cylinder_model.K))
+    A = (K + 1e-3 * sp.diags(K.diagonal())).tocsr()
+    blocks = A.shape[0] // 3
+    order = ordering.node_nested_dissection(A)
+    assert order is not None and np.array_equal(np.sort(order), np.arange(blocks))
+    U = linear.upper_block_triangle(A)
+    assert np.array_equal(ordering.nested_dissection(U.indptr, U.indices), order)
+    assert np.array_equal(ordering.node_nested_dissection(A), order)
+    # made in a child process (pymetis holds the interpreter lock), or here where that cannot run
+    assert np.array_equal(ordering.BackgroundDissection(A).result(), order)
+    for broken in ("/nonexistent/python", "/bin/false"):  # no interpreter; a child that fails
+        monkeypatch.setattr(ordering.sys, "executable", broken)
+        assert np.array_equal(ordering.BackgroundDissection(A).result(), order)
+    assert not np.array_equal(order, np.arange(blocks))  # an order of its own, not the banded one
+    x = np.random.default_rng(3).standard_normal(A.shape[0])
+    errors = {}
+    for name, given in (("metis", order), ("given", order[::-1].copy()), ("pardiso", None)):
+        if name == "pardiso":
+            monkeypatch.setattr(linear, "nested_dissection", lambda indptr, indices: None)
+        factor = linear.factorize(A, fill_order=given if name == "given" else None)
+        errors[name] = np.abs(factor.solve(A @ x) - x).max() / np.abs(x).max()
+        factor.free()
+    assert max(errors.values()) < 1e-8, errors
+    with pytest.raises(ValueError, match="fill order"):
+        linear.factorize(A, fill_order=order[:-1])
+    assert ordering.node_nested_dissection(A[:-1, :-1]) is None  # not whole node blocks
