@@ -113,17 +113,20 @@ class InertiaRelief:
         :func:`rigid_support`).
     block
         Columns solved at a time.
+    fill_order : ndarray, optional
+        A fill-reducing order of K's node blocks for the factor
+        (:class:`fe.solvers.ordering.BackgroundDissection`); by default the factor makes its own.
     """
 
     def __init__(self, K: sp.spmatrix, M: sp.spmatrix, rigid_modes: np.ndarray, support: np.ndarray,
-                 solver: str | None = None, block: int = 128) -> None:
+                 solver: str | None = None, block: int = 128, fill_order: np.ndarray | None = None) -> None:
         self.block = block
         self.M = M
         self.R = np.asarray(rigid_modes)
         self._MR = np.asarray(M @ self.R)
         self.support = np.asarray(support, dtype=np.int64)
         try:
-            self.factor = factorize(held_on(K, self.support), spd=True, solver=solver)
+            self.factor = factorize(held_on(K, self.support), spd=True, solver=solver, fill_order=fill_order)
         except SolverError:
             # six supports hold the six rigid motions: a singular rest is a motion they do not hold
             raise SolverError("the body on a 3-2-1 support is singular: a mechanism or parts that are not "

@@ -306,18 +306,20 @@ def rigid_threshold(K: sp.spmatrix, M: sp.spmatrix, rigid_tolerance: float, scal
 STURM_GUARD = 2
 
 
-def eigenvalues_below(K: sp.spmatrix, M: sp.spmatrix, limit: float, solver: str | None = None) -> int | None:
+def eigenvalues_below(K: sp.spmatrix, M: sp.spmatrix, limit: float, solver: str | None = None,
+                      fill_order: np.ndarray | None = None) -> int | None:
     """How many eigenvalues of K x = lambda M x lie below ``limit`` (rad^2/s^2): the Sturm count.
 
     By Sylvester's law of inertia they are the negative pivots of an LDL^T factor of K - limit M
     (one indefinite PARDISO factorisation, freed here). It tells an eigen solve how many modes a
     frequency range holds before it starts, and checks afterwards that none was missed. Returns
     None where no sure count can be had: without PARDISO, or when a pivot had to be perturbed
-    (``limit`` within rounding of an eigenvalue)."""
+    (``limit`` within rounding of an eigenvalue). ``fill_order``: a fill-reducing order of K's node
+    blocks for the factor (:func:`fe.solvers.linear.factorize`)."""
     if (solver or default_solver()) != "pardiso":
         return None
     try:
-        factor = factorize(linear_combination(K, M, -limit), spd=False, solver="pardiso")
+        factor = factorize(linear_combination(K, M, -limit), spd=False, solver="pardiso", fill_order=fill_order)
     except SolverError:
         return None  # exactly singular: limit is an eigenvalue
     try:

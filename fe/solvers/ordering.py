@@ -362,6 +362,7 @@ class BackgroundDissection:
 
     def __init__(self, A: sp.spmatrix) -> None:
         self._graph = _node_adjacency(A)
+        self._order = None
         self._process = None
         self._path = None
         if self._graph is None:
@@ -385,20 +386,21 @@ class BackgroundDissection:
             self._path = None
 
     def result(self) -> np.ndarray | None:
-        """The order of the node blocks (or None where A is small or not node-interleaved)."""
+        """The order of the node blocks (or None where A is small or not node-interleaved); the
+        same array on every call."""
         if self._graph is None:
-            return None
+            return self._order
         try:
             if self._process is not None:
                 out = self._process.stdout.read()
                 self._process.stdout.close()
                 if self._process.wait() == 0 and len(out) == 8 * (self._graph[0].size - 1):
-                    self._graph = None
-                    return np.frombuffer(out, dtype=np.int64).copy()
+                    self._order = np.frombuffer(out, dtype=np.int64).copy()
                 self._process = None
-            order = _metis_order(*self._graph)
+            if self._order is None:
+                self._order = _metis_order(*self._graph)
             self._graph = None
-            return order
+            return self._order
         finally:
             self._remove()
 

@@ -108,10 +108,12 @@ def test_nested_dissection_orders_the_node_blocks_for_pardiso(cylinder_model, mo
     assert np.array_equal(ordering.nested_dissection(U.indptr, U.indices), order)
     assert np.array_equal(ordering.node_nested_dissection(A), order)
     # made in a child process (pymetis holds the interpreter lock), or here where that cannot run
-    assert np.array_equal(ordering.BackgroundDissection(A).result(), order)
+    pending = ordering.BackgroundDissection(A)
+    assert np.array_equal(pending.result(), order) and pending.result() is pending.result()
     for broken in ("/nonexistent/python", "/bin/false"):  # no interpreter; a child that fails
         monkeypatch.setattr(ordering.sys, "executable", broken)
-        assert np.array_equal(ordering.BackgroundDissection(A).result(), order)
+        pending = ordering.BackgroundDissection(A)
+    assert np.array_equal(pending.result(), order) and pending.result() is pending.result()
     assert not np.array_equal(order, np.arange(blocks))  # an order of its own, not the banded one
     x = np.random.default_rng(3).standard_normal(A.shape[0])
     errors = {}
