@@ -282,10 +282,13 @@ def reduce_model(
     solver = options.solver
 
     with step(f"coupling {len(interfaces)} interfaces", progress):
-        model = couple(fem.K, fem.expanded_mass(), mesh.nodes, interfaces)
         # METIS orders the coupled K's node graph for the shared factor (and the Sturm count) in a
-        # child process while the rigid modes and the loads are made (fe.solvers.ordering)
-        fill_order = BackgroundDissection(model.K) if (solver or default_solver()) == "pardiso" else None
+        # child process while the coupling forms T^T M T and the rigid modes (fe.solvers.ordering)
+        pending: list[BackgroundDissection] = []
+        order_it = pending.append if (solver or default_solver()) == "pardiso" else None
+        model = couple(fem.K, fem.expanded_mass(), mesh.nodes, interfaces,
+                       None if order_it is None else lambda K_q: order_it(BackgroundDissection(K_q)))
+        fill_order = pending[0] if pending else None
         assembled_stiffness = fem.K if options.full_field else None
         del fem  # the last reference if it was handed over: its K (and a kept M) are freed here
         R = model.rigid_modes(mesh.nodes, props.centre_of_mass)
