@@ -50,7 +50,8 @@ from .constraints import Constraints
 from .dense import over_chunks
 from .block_lanczos import block_lanczos, m_orthonormalise
 from .linear import default_solver, factorize
-from .ordering import MIN_DISSECTED_BLOCKS, BackgroundDissection, inverse_order, locality_order, permute_symmetric
+from .ordering import (MIN_DISSECTED_BLOCKS, BackgroundDissection, inverse_order, locality_order,
+                       permute_symmetric)
 from .products import block_product
 from .refinement import rayleigh_ritz_refinement
 from .sparse_kernels import linear_combination
@@ -167,7 +168,8 @@ def fix_signs(shapes: np.ndarray, overwrite: bool = False) -> np.ndarray:
 def _shift_invert(
     K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, solver: str | None, progress: bool,
     method: str = "block", deflate: np.ndarray | None = None, timings: dict | None = None, factor=None,
-    max_subspace: int | None = None, tol: float = DOUBLE_LANCZOS_TOL, fill_order: BackgroundDissection | None = None,
+    max_subspace: int | None = None, tol: float = DOUBLE_LANCZOS_TOL,
+    fill_order: BackgroundDissection | None = None,
 ) -> tuple[np.ndarray, np.ndarray, str, int]:
     """The k eigenpairs nearest above ``sigma`` by shift-invert: 'block' Lanczos (to ``tol``) or
     'arpack'.
@@ -319,7 +321,8 @@ def eigenvalues_below(K: sp.spmatrix, M: sp.spmatrix, limit: float, solver: str 
     if (solver or default_solver()) != "pardiso":
         return None
     try:
-        factor = factorize(linear_combination(K, M, -limit), spd=False, solver="pardiso", fill_order=fill_order)
+        factor = factorize(linear_combination(K, M, -limit), spd=False, solver="pardiso",
+                           fill_order=fill_order)
     except SolverError:
         return None  # exactly singular: limit is an eigenvalue
     try:
@@ -431,7 +434,8 @@ def free_modes(
         order = locality_order(K)
         if order is not None:
             K_ordered = permute_symmetric(K, order)
-            fill_order = _ordered_in_background(K_ordered) if (solver or default_solver()) == "pardiso" else None
+            pardiso = (solver or default_solver()) == "pardiso"
+            fill_order = _ordered_in_background(K_ordered) if pardiso else None
             M_ordered = permute_symmetric(M, order)
             seconds = time.perf_counter() - t0
             modes = _free_modes(K_ordered, M_ordered, n_modes, shift, solver, rigid_tolerance, expected_rigid,

@@ -13,8 +13,12 @@ iparm[36] = 3): the ordering then works on the node graph, a ninth of the entrie
 an AMD EPYC, single precision: analysis 4.0 s against 10.5 s, numerical factorisation 24.6 s
 against 25.7 s, the same residual; the whole factorisation, conversion included, 30.5 s against
 38-42 s. An indefinite LDL' factor (Sturm counts) at 196 k DOF: 4.4-5.2 s against 6.2-7.5 s, the
-same inertia. Matrices that are not made of whole node blocks (RBE3 couplings, Lagrange
-multipliers; see BLOCK_FILL_LIMIT) stay in CSR.
+same inertia. The block form's fill-reducing order is METIS's nested dissection of the node graph
+(pymetis, :func:`fe.solvers.ordering.nested_dissection`), given as PARDISO's user permutation
+(iparm[4] = 1): at 1.1 M DOF, single precision, 846 M factor entries against 934 M with PARDISO's
+own ordering, numerical factorisation 24.5 s against 34.0 s. Matrices that are not made of whole
+node blocks (RBE3 couplings, Lagrange multipliers; see BLOCK_FILL_LIMIT) stay in CSR, ordered by
+PARDISO itself.
 
 A PARDISO factor can also be made in single precision (``precision='single'``): at 1.1 M DOF it
 took 32 s and 3.5 GB against 53 s and 7.3 GB in double, but its solves are only good to a few

@@ -1,7 +1,9 @@
-"""A locality ordering of the DOFs for the products of an eigen solve (reverse Cuthill-McKee).
+"""DOF orderings: for locality in the products of an eigen solve (reverse Cuthill-McKee), and for
+the fill of a sparse factor (METIS's nested dissection).
 
-Why: a mesh generator numbers its nodes by entity, the Tet10 mid-edge nodes after the vertices,
-so neighbours in the mesh are far apart in the DOF order: on the 1.1 M-DOF benchmark wheelset
+Why the locality order: a mesh generator numbers its nodes by entity, the Tet10 mid-edge nodes
+after the vertices, so neighbours in the mesh are far apart in the DOF order: on the 1.1 M-DOF
+benchmark wheelset
 the mean distance |i - j| of K's non-zeros was 23 % of the matrix size. A sparse product K X then
 fetches each row of X from anywhere in an (n, b) block far larger than the caches. Renumbered by
 reverse Cuthill-McKee (mean distance 0.6 %), MKL's K X took 0.86-0.99 s against 2.4 s for 70
@@ -12,6 +14,12 @@ orders the matrix itself, did not change).
 
 A sparse direct solver orders its factor by itself, so this ordering only serves locality. The
 solvers that use it renumber on entry and give their results back in the caller's numbering.
+
+The factor's own fill-reducing order is here too: METIS's nested dissection of the node graph
+(:func:`nested_dissection`, :func:`node_nested_dissection`, and :class:`BackgroundDissection`,
+which makes it in a child process while the caller goes on), given to PARDISO's block form in
+place of PARDISO's own ordering (a tenth fewer factor entries and a quarter less factorisation
+time at 1.1 M DOF).
 """
 
 from __future__ import annotations
@@ -223,7 +231,6 @@ def permute_symmetric(A: sp.spmatrix, order: np.ndarray) -> sp.csr_matrix:
     result = sp.csr_matrix((new_val, new_idx, new_ptr.astype(index_type)), shape=(m, m))
     result.has_sorted_indices = True
     return result
-
 
 
 #: matrices with fewer node blocks than this keep PARDISO's own ordering: at 196 k DOF (65 k
