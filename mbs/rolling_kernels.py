@@ -648,8 +648,8 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     every ``record_every``-th step into the out arrays (from row 0). ``solved_response`` (n, 2n) is
     [S⁻¹C  S⁻¹K] (float32 or float64), ``piece_solved`` (pieces, n) holds S⁻¹ E_p and
     ``piece_gram`` (pieces, pieces) E_pᵀ S⁻¹ E_q for every piece, so a step gathers what its active
-    pieces need instead of forming S⁻¹ Lᵀ. Returns (records, Newton iterations, status): status 0, or the step (1-based) whose
-    Newton iteration failed.
+    pieces need instead of forming S⁻¹ Lᵀ. Returns (records, Newton iterations, status): status 0,
+    or the step (1-based) whose Newton iteration failed.
 
     Per step: the free response A₀, the rows and Z, then the linear rows (journals, couplings)
     condensed onto the contacts' (their forces g_L = e + F g_N are exact for any contact forces

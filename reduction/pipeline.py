@@ -284,11 +284,11 @@ def reduce_model(
     with step(f"coupling {len(interfaces)} interfaces", progress):
         # METIS orders the coupled K's node graph for the shared factor (and the Sturm count) in a
         # child process while the coupling forms T^T M T and the rigid modes (fe.solvers.ordering)
-        pending: list[BackgroundDissection] = []
-        order_it = pending.append if (solver or default_solver()) == "pardiso" else None
+        started: list[BackgroundDissection] = []
         model = couple(fem.K, fem.expanded_mass(), mesh.nodes, interfaces,
-                       None if order_it is None else lambda K_q: order_it(BackgroundDissection(K_q)))
-        fill_order = pending[0] if pending else None
+                       (lambda K_q: started.append(BackgroundDissection(K_q)))
+                       if (solver or default_solver()) == "pardiso" else None)
+        fill_order = started[0] if started else None
         assembled_stiffness = fem.K if options.full_field else None
         del fem  # the last reference if it was handed over: its K (and a kept M) are freed here
         R = model.rigid_modes(mesh.nodes, props.centre_of_mass)

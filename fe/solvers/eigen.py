@@ -50,8 +50,7 @@ from .constraints import Constraints
 from .dense import over_chunks
 from .block_lanczos import block_lanczos, m_orthonormalise
 from .linear import default_solver, factorize
-from .ordering import (MIN_DISSECTED_BLOCKS, BackgroundDissection, inverse_order, locality_order,
-                       permute_symmetric)
+from .ordering import BackgroundDissection, inverse_order, locality_order, permute_symmetric
 from .products import block_product
 from .refinement import rayleigh_ritz_refinement
 from .sparse_kernels import linear_combination
@@ -176,7 +175,7 @@ def _shift_invert(
 
     ``factor`` is a factorisation of K - sigma M made by the caller (who keeps and frees it);
     ``fill_order`` a pending fill-reducing order of K's node blocks for one made here
-    (:func:`_ordered_in_background`)."""
+    (:class:`fe.solvers.ordering.BackgroundDissection`)."""
     n = K.shape[0]
     if k >= n:
         raise SolverError(f"{k} modes requested but the model has only {n} free DOFs")
@@ -259,16 +258,6 @@ def _mixed_shift_invert(
                               f"{MIXED_RESIDUAL_LIMIT:.0e}): solve in double precision")
         return None
     return vals, vecs, "pardiso (single-precision search, exact refinement)", count + more, sigma
-
-
-def _ordered_in_background(K: sp.spmatrix) -> BackgroundDissection | None:
-    """METIS's fill-reducing order of K's node blocks (:class:`fe.solvers.ordering.BackgroundDissection`),
-    made beside the preparations of the factor (M's renumbering, the rigid modes' products,
-    K - sigma M and its block form: about 3 s at 1.1 M DOF), or None where none is made (small or
-    not node-interleaved)."""
-    if K.shape[0] % 3 or K.shape[0] < 3 * MIN_DISSECTED_BLOCKS:
-        return None
-    return BackgroundDissection(K)
 
 
 def _result(pending: BackgroundDissection | None) -> np.ndarray | None:
@@ -434,8 +423,10 @@ def free_modes(
         order = locality_order(K)
         if order is not None:
             K_ordered = permute_symmetric(K, order)
+            # METIS orders the factor's node blocks in a child process beside M's renumbering, the
+            # rigid modes' products and the forming of K - sigma M and its block form
             pardiso = (solver or default_solver()) == "pardiso"
-            fill_order = _ordered_in_background(K_ordered) if pardiso else None
+            fill_order = BackgroundDissection(K_ordered) if pardiso else None
             M_ordered = permute_symmetric(M, order)
             seconds = time.perf_counter() - t0
             modes = _free_modes(K_ordered, M_ordered, n_modes, shift, solver, rigid_tolerance, expected_rigid,

@@ -14,7 +14,7 @@ an AMD EPYC, single precision: analysis 4.0 s against 10.5 s, numerical factoris
 against 25.7 s, the same residual; the whole factorisation, conversion included, 30.5 s against
 38-42 s. An indefinite LDL' factor (Sturm counts) at 196 k DOF: 4.4-5.2 s against 6.2-7.5 s, the
 same inertia. The block form's fill-reducing order is METIS's nested dissection of the node graph
-(pymetis, :func:`fe.solvers.ordering.nested_dissection`), given as PARDISO's user permutation
+(pymetis, :func:`fe.solvers.ordering.node_nested_dissection`), given as PARDISO's user permutation
 (iparm[4] = 1): at 1.1 M DOF, single precision, 846 M factor entries against 934 M with PARDISO's
 own ordering, numerical factorisation 24.5 s against 34.0 s. Matrices that are not made of whole
 node blocks (RBE3 couplings, Lagrange multipliers; see BLOCK_FILL_LIMIT) stay in CSR, ordered by
@@ -47,7 +47,7 @@ import scipy.sparse.linalg as spla
 
 from wheelflex.errors import SolverError
 
-from .ordering import nested_dissection
+from .ordering import node_nested_dissection
 from .sparse_kernels import upper_blocks
 
 
@@ -228,7 +228,10 @@ class PardisoFactorization:
         blocked = False
         if U is not None:
             try:
-                self._factor(U, NODE_BLOCK, fill_order)
+                # the block form's fill-reducing order: METIS's on the node graph (a tenth fewer
+                # factor entries and a quarter less factorisation time at 1.1 M DOF than
+                # PARDISO's own), or the caller's of the same nodes
+                self._factor(U, NODE_BLOCK, fill_order if fill_order is not None else node_nested_dissection(A))
                 blocked = True
             except SolverError:
                 # MKL's block form reports a singular matrix as error -13 where CSR says -4 (zero
@@ -249,7 +252,7 @@ class PardisoFactorization:
 
     def _factor(self, U: sp.spmatrix, block: int, fill_order: np.ndarray | None = None) -> None:
         """Analyse and factorise the upper (block) triangle U: CSR for ``block`` 1, else BSR (in
-        ``fill_order`` of its node blocks where given)."""
+        ``fill_order`` of its node blocks where given, else in PARDISO's own)."""
         #: rows (and columns) per stored block: NODE_BLOCK in the block form, 1 in CSR
         self.block = block
         # (a BSR matrix's data are its blocks, each row-major: what PARDISO's BSR form reads)
@@ -271,17 +274,11 @@ class PardisoFactorization:
         self._iparm[27] = 0 if self.precision == "double" else 1
         self._iparm[34] = 1  # zero-based indices
         self._iparm[36] = 0 if self.block == 1 else self.block  # CSR, or BSR of 3 x 3 blocks
-        # the block form's fill-reducing order from METIS on the node graph, given to PARDISO
-        # (fe.solvers.ordering.nested_dissection: a tenth fewer factor entries, a quarter less
-        # factorisation time at 1.1 M DOF), or the caller's of the same nodes; PARDISO orders the
-        # CSR form itself
-        order = None
-        if self.block > 1:
-            order = fill_order if fill_order is not None else nested_dissection(self._indptr, self._indices)
-            if order is not None and order.shape != (self.n // self.block,):
-                raise ValueError(f"a fill order of {order.shape} for {self.n // self.block} node blocks")
-        self._perm = None if order is None else order.astype(np.int32)
-        self._iparm[4] = 0 if order is None else 1
+        # (PARDISO orders the CSR form, and a block form given no order, itself)
+        if fill_order is not None and fill_order.shape != (self.n // self.block,):
+            raise ValueError(f"a fill order of {fill_order.shape} for {self.n // self.block} node blocks")
+        self._perm = None if fill_order is None else fill_order.astype(np.int32)
+        self._iparm[4] = 0 if fill_order is None else 1
         self._factored = True  # (from here on MKL may hold memory for this factor: free() releases it)
         self._call(12, np.zeros((self.n, 1)))
 

@@ -16,7 +16,7 @@ A sparse direct solver orders its factor by itself, so this ordering only serves
 solvers that use it renumber on entry and give their results back in the caller's numbering.
 
 The factor's own fill-reducing order is here too: METIS's nested dissection of the node graph
-(:func:`nested_dissection`, :func:`node_nested_dissection`, and :class:`BackgroundDissection`,
+(:func:`node_nested_dissection`, and :class:`BackgroundDissection`,
 which makes it in a child process while the caller goes on), given to PARDISO's block form in
 place of PARDISO's own ordering (a tenth fewer factor entries and a quarter less factorisation
 time at 1.1 M DOF).
@@ -235,39 +235,8 @@ def permute_symmetric(A: sp.spmatrix, order: np.ndarray) -> sp.csr_matrix:
 
 #: matrices with fewer node blocks than this keep PARDISO's own ordering: at 196 k DOF (65 k
 #: blocks) METIS's order gave 2.6 % fewer factor entries and the same time, at 1.1 M DOF a tenth
-#: fewer and a quarter less time (see nested_dissection)
+#: fewer and a quarter less time (see node_nested_dissection)
 MIN_DISSECTED_BLOCKS = 20_000
-
-
-@njit(cache=True, nogil=True)
-def _symmetric_off_diagonal(indptr, indices, n):
-    """The adjacency (ptr, idx) of the symmetric pattern of an upper triangle (ptr, indices),
-    diagonal left out, columns in order: row p lists the q < p whose rows list p (in row order),
-    then the q > p of its own row."""
-    counts = np.zeros(n + 1, dtype=np.int64)
-    for p in range(n):
-        for k in range(indptr[p], indptr[p + 1]):
-            q = indices[k]
-            if q != p:
-                counts[p + 1] += 1
-                counts[q + 1] += 1
-    for p in range(n):
-        counts[p + 1] += counts[p]
-    idx = np.empty(counts[n], dtype=np.int64)
-    fill = counts[:n].copy()
-    for p in range(n):  # the lower part first: rows p < q, in increasing p, land in row q's head
-        for k in range(indptr[p], indptr[p + 1]):
-            q = indices[k]
-            if q > p:
-                idx[fill[q]] = p
-                fill[q] += 1
-    for p in range(n):  # then each row's own upper columns, already in order
-        for k in range(indptr[p], indptr[p + 1]):
-            q = indices[k]
-            if q > p:
-                idx[fill[p]] = q
-                fill[p] += 1
-    return counts, idx
 
 
 @njit(cache=True, nogil=True)
@@ -288,35 +257,13 @@ def _without_diagonal(ptr, idx):
 
 def _metis_order(ptr: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
     """METIS's nested-dissection order of the graph (ptr, idx) (symmetric, no self-loops), or
-    None without pymetis or below MIN_DISSECTED_BLOCKS vertices."""
-    if ptr.size - 1 < MIN_DISSECTED_BLOCKS:
-        return None
+    None without pymetis."""
     try:
         import pymetis
     except ImportError:
         return None
     order, _ = pymetis.nested_dissection(adjacency=pymetis.CSRAdjacency(ptr, idx))
     return np.asarray(order, dtype=np.int64)
-
-
-def nested_dissection(indptr: np.ndarray, indices: np.ndarray) -> np.ndarray | None:
-    """METIS's nested-dissection fill-reducing order (pymetis) of the symmetric matrix whose upper
-    triangle has the pattern (indptr, indices), or None where pymetis is not installed or the
-    matrix is small (MIN_DISSECTED_BLOCKS): ``order[i]`` is the row that comes i-th (PARDISO's
-    ``perm`` with iparm[4] = 1).
-
-    Why not PARDISO's own METIS: on the node graph of the 1.1 M-DOF benchmark wheelset (365 k
-    blocks of 3 x 3) METIS 5 with its default options gave a single-precision factor of 846 M
-    entries against PARDISO's 934 M (920 M from PARDISO on the DOF graph), and PARDISO factorised
-    it in 24.5 s against 34.0 s, its 16-column solves in 1.75 against 1.90 s; the ordering took
-    5.3 s and PARDISO's analysis then 0.8 s, against 4.9 s for its analysis with its own
-    ordering. The order is deterministic (METIS's fixed seed): factors and solves keep their bits
-    from run to run. pymetis releases the interpreter while METIS runs, so a caller can order in
-    a thread while it prepares the matrix (:func:`node_nested_dissection`)."""
-    n = indptr.size - 1
-    if n < MIN_DISSECTED_BLOCKS:
-        return None
-    return _metis_order(*_symmetric_off_diagonal(indptr, indices, n))
 
 
 def _node_adjacency(A: sp.spmatrix) -> tuple[np.ndarray, np.ndarray] | None:
@@ -332,12 +279,20 @@ def _node_adjacency(A: sp.spmatrix) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def node_nested_dissection(A: sp.spmatrix) -> np.ndarray | None:
-    """:func:`nested_dissection` of the node graph of a structurally symmetric CSR matrix over
-    node-interleaved DOFs (3 per node), or None where its size is not a multiple of three.
+    """METIS's nested-dissection fill-reducing order (pymetis) of the node graph of a structurally
+    symmetric CSR matrix over node-interleaved DOFs (3 per node), or None where its size is not a
+    multiple of three, it has fewer than MIN_DISSECTED_BLOCKS nodes, or pymetis is not installed.
+    ``order[i]`` is the node block that comes i-th (PARDISO's ``perm`` with iparm[4] = 1, block form).
+    It serves any matrix of the same node pattern (K - sigma M of a K, whatever entries the sum
+    cancels), so an eigen solve orders K's while it forms K - sigma M (:class:`BackgroundDissection`).
 
-    The order is of the node blocks, as PARDISO's block form takes it; it serves any matrix of
-    the same node pattern (K - sigma M of a K, whatever entries the sum cancels), so an eigen solve
-    orders K's in a thread while it forms K - sigma M."""
+    Why not PARDISO's own METIS: on the node graph of the 1.1 M-DOF benchmark wheelset (365 k
+    blocks of 3 x 3) METIS 5 with its default options gave a single-precision factor of 846 M
+    entries against PARDISO's 934 M (920 M from PARDISO on the DOF graph), and PARDISO factorised
+    it in 24.5 s against 34.0 s, its 16-column solves in 1.75 against 1.90 s; the ordering took
+    5.3 s and PARDISO's analysis then 0.8 s, against 4.9 s for its analysis with its own
+    ordering. The order is deterministic (METIS's fixed seed): factors and solves keep their bits
+    from run to run."""
     graph = _node_adjacency(A)
     return None if graph is None else _metis_order(*graph)
 
@@ -355,7 +310,7 @@ sys.stdout.buffer.write(np.asarray(order, dtype=np.int64).tobytes())
 
 
 class BackgroundDissection:
-    """:func:`node_nested_dissection` of A computed in a child process while the caller goes on;
+    """:func:`node_nested_dissection` of A made in a child process while the caller goes on;
     :meth:`result` waits for it.
 
     Why a process: pymetis holds the interpreter lock while METIS runs (5-6 s at 1.1 M DOF), so

@@ -104,8 +104,6 @@ def test_nested_dissection_orders_the_node_blocks_for_pardiso(cylinder_model, mo
     blocks = A.shape[0] // 3
     order = ordering.node_nested_dissection(A)
     assert order is not None and np.array_equal(np.sort(order), np.arange(blocks))
-    U = linear.upper_block_triangle(A)
-    assert np.array_equal(ordering.nested_dissection(U.indptr, U.indices), order)
     assert np.array_equal(ordering.node_nested_dissection(A), order)
     # made in a child process (pymetis holds the interpreter lock), or here where that cannot run
     pending = ordering.BackgroundDissection(A)
@@ -113,13 +111,18 @@ def test_nested_dissection_orders_the_node_blocks_for_pardiso(cylinder_model, mo
     for broken in ("/nonexistent/python", "/bin/false"):  # no interpreter; a child that fails
         monkeypatch.setattr(ordering.sys, "executable", broken)
         pending = ordering.BackgroundDissection(A)
-    assert np.array_equal(pending.result(), order) and pending.result() is pending.result()
+        assert np.array_equal(pending.result(), order) and pending.result() is pending.result()
     assert not np.array_equal(order, np.arange(blocks))  # an order of its own, not the banded one
+    # a factor given no order is made in METIS's (the same elimination, entry for entry)
+    default, given = linear.factorize(A), linear.factorize(A, fill_order=order)
+    assert default.factor_nonzeros == given.factor_nonzeros
+    default.free()
+    given.free()
     x = np.random.default_rng(3).standard_normal(A.shape[0])
     errors = {}
     for name, given in (("metis", order), ("given", order[::-1].copy()), ("pardiso", None)):
         if name == "pardiso":
-            monkeypatch.setattr(linear, "nested_dissection", lambda indptr, indices: None)
+            monkeypatch.setattr(linear, "node_nested_dissection", lambda A: None)
         factor = linear.factorize(A, fill_order=given if name == "given" else None)
         errors[name] = np.abs(factor.solve(A @ x) - x).max() / np.abs(x).max()
         factor.free()
