@@ -115,7 +115,7 @@ class InertiaRelief:
         Columns solved at a time.
     fill_order : ndarray, optional
         A fill-reducing order of K's node blocks for the factor
-        (:class:`fe.solvers.ordering.BackgroundDissection`); by default the factor makes its own.
+        (:func:`fe.solvers.ordering.node_nested_dissection`); by default the factor makes its own.
     """
 
     def __init__(self, K: sp.spmatrix, M: sp.spmatrix, rigid_modes: np.ndarray, support: np.ndarray,

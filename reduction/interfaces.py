@@ -22,7 +22,6 @@ inertia-relief attachment modes load.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import scipy.linalg as sla
@@ -250,8 +249,7 @@ class CoupledModel:
         return np.concatenate(list(self.interface_dofs.values()))
 
 
-def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: list[Interface],
-           on_stiffness: Callable[[sp.csr_matrix], None] | None = None) -> CoupledModel:
+def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: list[Interface]) -> CoupledModel:
     """Eliminate the interfaces' dependent DOFs; master DOFs are appended after the node DOFs.
 
     Parameters
@@ -262,9 +260,6 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
         Node coordinates, m.
     interfaces
         Interfaces that share no node.
-    on_stiffness
-        Called with T^T K T as soon as it is formed, before T^T M T (the reduction starts the
-        fill-reducing ordering of its factor there, to run beside the mass's congruence).
     """
     n_nodes = coordinates.shape[0]
     names = [itf.name for itf in interfaces]
@@ -345,10 +340,7 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
                 vals += [to_master[j], to_others[j]]
     T = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(3 * n_nodes, next_master))
-    K_q = _congruent(K, T, free)
-    if on_stiffness is not None:
-        on_stiffness(K_q)
-    return CoupledModel(T, K_q, _congruent(M, T, free), interface_dofs, tuple(interfaces), free)
+    return CoupledModel(T, _congruent(K, T, free), _congruent(M, T, free), interface_dofs, tuple(interfaces), free)
 
 
 def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray) -> sp.csr_matrix:

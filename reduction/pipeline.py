@@ -20,7 +20,7 @@ from fe.mesh import Mesh
 from fe.progress import step
 from fe.solvers import free_modes
 from fe.solvers.linear import default_solver
-from fe.solvers.ordering import BackgroundDissection
+from fe.solvers.ordering import node_nested_dissection
 from fe.solvers.eigen import STURM_GUARD, check_sturm_count, eigenvalues_below
 from wheelflex.errors import InputError
 from wheelflex.threads import reproducible_dense_algebra
@@ -282,13 +282,9 @@ def reduce_model(
     solver = options.solver
 
     with step(f"coupling {len(interfaces)} interfaces", progress):
-        # METIS orders the coupled K's node graph for the shared factor (and the Sturm count) in a
-        # child process while the coupling forms T^T M T and the rigid modes (fe.solvers.ordering)
-        started: list[BackgroundDissection] = []
-        model = couple(fem.K, fem.expanded_mass(), mesh.nodes, interfaces,
-                       (lambda K_q: started.append(BackgroundDissection(K_q)))
-                       if (solver or default_solver()) == "pardiso" else None)
-        fill_order = started[0] if started else None
+        model = couple(fem.K, fem.expanded_mass(), mesh.nodes, interfaces)
+        # one fill-reducing order of the coupled K's node blocks for the shared factor and the Sturm count
+        fill_order = node_nested_dissection(model.K) if (solver or default_solver()) == "pardiso" else None
         assembled_stiffness = fem.K if options.full_field else None
         del fem  # the last reference if it was handed over: its K (and a kept M) are freed here
         R = model.rigid_modes(mesh.nodes, props.centre_of_mass)
@@ -305,13 +301,11 @@ def reduce_model(
     if options.fmax_hz is not None and full_modes_to_fmax:
         # before the shared factor, so that the two are never held at once
         with step(f"Sturm count of the modes below {options.fmax_hz:g} Hz", progress):
-            below = eigenvalues_below(model.K, model.M, (2 * np.pi * options.fmax_hz) ** 2, solver,
-                                      None if fill_order is None else fill_order.result())
+            below = eigenvalues_below(model.K, model.M, (2 * np.pi * options.fmax_hz) ** 2, solver, fill_order)
     # one factorisation of K on a 3-2-1 support serves every static solve (one solve per load)
     # and the free-free eigen solves (the inertia-relief flexibility is their operator at shift 0)
     with step("factorising K on a 3-2-1 support (eigen and inertia-relief solves)", progress):
-        relief = InertiaRelief(model.K, model.M, R, rigid_support(R), solver, options.rhs_block,
-                               None if fill_order is None else fill_order.result())
+        relief = InertiaRelief(model.K, model.M, R, rigid_support(R), solver, options.rhs_block, fill_order)
         del fill_order
     try:
         extra_loads = None if harmonic is None else Tt @ harmonic

@@ -50,7 +50,7 @@ from .constraints import Constraints
 from .dense import over_chunks
 from .block_lanczos import block_lanczos, m_orthonormalise
 from .linear import default_solver, factorize
-from .ordering import BackgroundDissection, inverse_order, locality_order, permute_symmetric
+from .ordering import inverse_order, locality_order, permute_symmetric
 from .products import block_product
 from .refinement import rayleigh_ritz_refinement
 from .sparse_kernels import linear_combination
@@ -168,14 +168,11 @@ def _shift_invert(
     K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, solver: str | None, progress: bool,
     method: str = "block", deflate: np.ndarray | None = None, timings: dict | None = None, factor=None,
     max_subspace: int | None = None, tol: float = DOUBLE_LANCZOS_TOL,
-    fill_order: BackgroundDissection | None = None,
 ) -> tuple[np.ndarray, np.ndarray, str, int]:
     """The k eigenpairs nearest above ``sigma`` by shift-invert: 'block' Lanczos (to ``tol``) or
     'arpack'.
 
-    ``factor`` is a factorisation of K - sigma M made by the caller (who keeps and frees it);
-    ``fill_order`` a pending fill-reducing order of K's node blocks for one made here
-    (:class:`fe.solvers.ordering.BackgroundDissection`)."""
+    ``factor`` is a factorisation of K - sigma M made by the caller (who keeps and frees it)."""
     n = K.shape[0]
     if k >= n:
         raise SolverError(f"{k} modes requested but the model has only {n} free DOFs")
@@ -186,7 +183,7 @@ def _shift_invert(
     owned = factor is None
     if owned:
         A = linear_combination(K, M, -sigma)
-        factor = factorize(A, spd=True, solver=solver, fill_order=_result(fill_order))
+        factor = factorize(A, spd=True, solver=solver)
         del A
     t1 = time.perf_counter()
     timings["factorisation"] = t1 - t0
@@ -213,7 +210,6 @@ def _shift_invert(
 def _mixed_shift_invert(
     K: sp.spmatrix, M: sp.spmatrix, k: int, sigma: float, progress: bool, deflate: np.ndarray, timings: dict,
     zero_level: float, required: bool, max_subspace: int | None = None, scale: float | None = None,
-    fill_order: BackgroundDissection | None = None,
 ) -> tuple[np.ndarray, np.ndarray, str, int, float] | None:
     """The k lowest eigenpairs outside ``deflate``: single-precision Lanczos, exact refinement.
 
@@ -228,7 +224,7 @@ def _mixed_shift_invert(
     t0 = time.perf_counter()
     try:
         A = linear_combination(K, M, -sigma)
-        factor = factorize(A, spd=True, solver="pardiso", precision="single", fill_order=_result(fill_order))
+        factor = factorize(A, spd=True, solver="pardiso", precision="single")
         del A
     except SolverError:
         if required:
@@ -258,10 +254,6 @@ def _mixed_shift_invert(
                               f"{MIXED_RESIDUAL_LIMIT:.0e}): solve in double precision")
         return None
     return vals, vecs, "pardiso (single-precision search, exact refinement)", count + more, sigma
-
-
-def _result(pending: BackgroundDissection | None) -> np.ndarray | None:
-    return None if pending is None else pending.result()
 
 
 def _arpack(K, M, k, sigma, factor, bar) -> tuple[np.ndarray, np.ndarray, int]:
@@ -423,15 +415,11 @@ def free_modes(
         order = locality_order(K)
         if order is not None:
             K_ordered = permute_symmetric(K, order)
-            # METIS orders the factor's node blocks in a child process beside M's renumbering, the
-            # rigid modes' products and the forming of K - sigma M and its block form
-            pardiso = (solver or default_solver()) == "pardiso"
-            fill_order = BackgroundDissection(K_ordered) if pardiso else None
             M_ordered = permute_symmetric(M, order)
             seconds = time.perf_counter() - t0
             modes = _free_modes(K_ordered, M_ordered, n_modes, shift, solver, rigid_tolerance, expected_rigid,
                                 progress, method, None if rigid_modes is None else np.asarray(rigid_modes)[order],
-                                None, precision, max_subspace, None, lanczos_tol, fill_order)
+                                None, precision, max_subspace, None, lanczos_tol)
             del K_ordered, M_ordered
             t0 = time.perf_counter()
             position = inverse_order(order)
@@ -443,7 +431,7 @@ def free_modes(
 
 
 def _free_modes(K, M, n_modes, shift, solver, rigid_tolerance, expected_rigid, progress, method, rigid_modes,
-                factor, precision, max_subspace, flexibility, lanczos_tol, fill_order=None) -> Modes:
+                factor, precision, max_subspace, flexibility, lanczos_tol) -> Modes:
     """:func:`free_modes` in the DOF order given."""
     if flexibility is not None:
         if rigid_modes is None or factor is not None:
@@ -477,15 +465,14 @@ def _free_modes(K, M, n_modes, shift, solver, rigid_tolerance, expected_rigid, p
             if n_modes >= K.shape[0] - X.shape[1] - 1:
                 raise SolverError(f"{n_modes} modes requested but the model has only {K.shape[0]} free DOFs")
             result = _mixed_shift_invert(K, M, n_modes, shift, progress, X, timings, threshold,
-                                         required=precision == "mixed", max_subspace=max_subspace, scale=scale,
-                                         fill_order=fill_order)
+                                         required=precision == "mixed", max_subspace=max_subspace, scale=scale)
         if result is not None:
             vals, vecs, name, count, shift = result
         else:
             vals, vecs, name, count = _shift_invert(
                 K, M, n_modes, shift, solver, progress, method, deflate=X, timings=timings,
                 factor=factor if flexibility is None else flexibility, max_subspace=max_subspace,
-                tol=lanczos_tol, fill_order=fill_order,
+                tol=lanczos_tol,
             )
         vals = np.concatenate([energy, vals])
         parts = [X, vecs]  # the deflated rigid modes, then the solver's (not stacked: half a GB at 1.1 M DOF)
@@ -493,8 +480,7 @@ def _free_modes(K, M, n_modes, shift, solver, rigid_tolerance, expected_rigid, p
     else:
         k = n_modes + expected_rigid
         vals, vecs, name, count = _shift_invert(K, M, k, shift, solver, progress, method, timings=timings,
-                                                factor=factor, max_subspace=max_subspace, tol=lanczos_tol,
-                                                fill_order=fill_order)
+                                                factor=factor, max_subspace=max_subspace, tol=lanczos_tol)
         parts = [vecs]
     rigid = np.abs(vals) < threshold
     n_rigid = int(rigid.sum())

@@ -15,19 +15,13 @@ orders the matrix itself, did not change).
 A sparse direct solver orders its factor by itself, so this ordering only serves locality. The
 solvers that use it renumber on entry and give their results back in the caller's numbering.
 
-The factor's own fill-reducing order is here too: METIS's nested dissection of the node graph
-(:func:`node_nested_dissection`, and :class:`BackgroundDissection`,
-which makes it in a child process while the caller goes on), given to PARDISO's block form in
-place of PARDISO's own ordering (a tenth fewer factor entries and a quarter less factorisation
-time at 1.1 M DOF).
+The factor's own fill-reducing order is here too: METIS's nested dissection of the node graph's
+undominated nodes, the mesh's vertices (:func:`node_nested_dissection`), given to PARDISO's block
+form in place of PARDISO's own ordering (a tenth fewer factor entries and a quarter less
+factorisation time at 1.1 M DOF, for 1.3 s of ordering).
 """
 
 from __future__ import annotations
-
-import os
-import subprocess
-import sys
-import tempfile
 
 import numpy as np
 import scipy.sparse as sp
@@ -240,19 +234,118 @@ MIN_DISSECTED_BLOCKS = 20_000
 
 
 @njit(cache=True, nogil=True)
-def _without_diagonal(ptr, idx):
-    """A symmetric adjacency (ptr, idx) with its self-loops dropped (METIS takes none)."""
+def _with_diagonal(ptr, idx):
+    """A symmetric adjacency (ptr, idx), sorted rows, with every self-loop present: the closed
+    neighbourhoods N[p] that the dominance test compares."""
     n = ptr.size - 1
     out_ptr = np.zeros(n + 1, dtype=np.int64)
+    out_idx = np.empty(idx.size + n, dtype=np.int64)
+    count = 0
+    for p in range(n):
+        placed = False
+        for k in range(ptr[p], ptr[p + 1]):
+            q = idx[k]
+            if not placed and q >= p:
+                if q != p:
+                    out_idx[count] = p
+                    count += 1
+                placed = True
+            out_idx[count] = q
+            count += 1
+        if not placed:
+            out_idx[count] = p
+            count += 1
+        out_ptr[p + 1] = count
+    return out_ptr, out_idx[:count]
+
+
+@njit(cache=True, nogil=True)
+def _inside(ptr, idx, m, u):
+    """N[m] is a subset of N[u] (closed neighbourhoods, sorted rows)."""
+    i, j = ptr[m], ptr[u]
+    end_i, end_j = ptr[m + 1], ptr[u + 1]
+    while i < end_i:
+        if end_i - i > end_j - j:
+            return False
+        a = idx[i]
+        while j < end_j and idx[j] < a:
+            j += 1
+        if j == end_j or idx[j] != a:
+            return False
+        i += 1
+        j += 1
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _dominated(ptr, idx):
+    """Which nodes are dominated: N[m] lies inside the closed neighbourhoods of two neighbours
+    larger than it, or equals that of a neighbour of lower index (twins count once).
+
+    A Tet10 mid-edge node is dominated by the two vertices of its edge (every element around
+    the edge holds both); a vertex by no node. The undominated nodes, with the graph's edges
+    among them, are the vertex graph of the mesh (on the benchmark wheelset exactly its 52 908
+    corner nodes of 364 912), built from the matrix alone. Requiring two dominators keeps the
+    few surface vertices whose every element holds one edge (one dominator, and a mid-edge twin)
+    among the undominated: placed like mid-edge nodes, those 1 265 vertices cost 2.5 % more
+    factor entries."""
+    n = ptr.size - 1
+    dominated = np.zeros(n, dtype=np.bool_)
+    for m in range(n):
+        size = ptr[m + 1] - ptr[m]
+        count = 0
+        for k in range(ptr[m], ptr[m + 1]):
+            u = idx[k]
+            other = ptr[u + 1] - ptr[u]
+            if u == m or other < size or (other == size and u > m):
+                continue
+            if _inside(ptr, idx, m, u):
+                count += 1 if other > size else 2
+                if count >= 2:
+                    dominated[m] = True
+                    break
+    return dominated
+
+
+@njit(cache=True, nogil=True)
+def _induced(ptr, idx, keep, number):
+    """The subgraph (ptr, idx) on the nodes ``keep``, renumbered by ``number``, self-loops dropped."""
+    n = ptr.size - 1
+    kept = 0
+    for p in range(n):
+        kept += keep[p]
+    out_ptr = np.zeros(kept + 1, dtype=np.int64)
     out_idx = np.empty(idx.size, dtype=np.int64)
     count = 0
     for p in range(n):
+        if not keep[p]:
+            continue
         for k in range(ptr[p], ptr[p + 1]):
-            if idx[k] != p:
-                out_idx[count] = idx[k]
+            q = idx[k]
+            if q != p and keep[q]:
+                out_idx[count] = number[q]
                 count += 1
-        out_ptr[p + 1] = count
+        out_ptr[number[p] + 1] = count
     return out_ptr, out_idx[:count]
+
+
+@njit(cache=True, nogil=True)
+def _placement_keys(ptr, idx, dominated, position):
+    """Sort keys of every node: 2 p for an undominated node at position p of its order, and
+    2 p + 1 for a dominated one whose earliest undominated dominator is at p."""
+    n = ptr.size - 1
+    keys = np.empty(n, dtype=np.int64)
+    for m in range(n):
+        if not dominated[m]:
+            keys[m] = 2 * position[m]
+            continue
+        best = n
+        for k in range(ptr[m], ptr[m + 1]):
+            u = idx[k]
+            if u != m and not dominated[u] and position[u] < best and _inside(ptr, idx, m, u):
+                best = position[u]
+        keys[m] = 2 * best + 1
+    return keys
 
 
 def _metis_order(ptr: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
@@ -266,109 +359,48 @@ def _metis_order(ptr: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
     return np.asarray(order, dtype=np.int64)
 
 
-def _node_adjacency(A: sp.spmatrix) -> tuple[np.ndarray, np.ndarray] | None:
-    """The node graph (ptr, idx), without self-loops, of a CSR matrix over node-interleaved DOFs,
-    or None where it is not one or is below MIN_DISSECTED_BLOCKS nodes."""
+def dominated_dissection(ptr: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
+    """A nested-dissection order of the symmetric graph (ptr, idx) (sorted rows): METIS's order
+    of its undominated nodes (:func:`_dominated`), each dominated node placed right after its
+    earliest undominated dominator d; None without pymetis.
+
+    Why it is sound: N[m] lies inside N[d], so when d is eliminated every later neighbour of m
+    is already joined to m; eliminating m right after d adds no fill, and m's column continues
+    d's (one supernode: PARDISO's solves run faster on them). Nothing crosses a separator of the
+    smaller graph: a neighbour of m is a neighbour of d, or dominated by a neighbour of d."""
+    ptr, idx = _with_diagonal(ptr, idx)
+    dominated = _dominated(ptr, idx)
+    keep = ~dominated
+    number = np.cumsum(keep) - 1
+    order = _metis_order(*_induced(ptr, idx, keep, number))
+    if order is None:
+        return None
+    position = np.empty(ptr.size - 1, dtype=np.int64)
+    position[np.flatnonzero(keep)[order]] = np.arange(order.size)
+    return np.argsort(_placement_keys(ptr, idx, dominated, position), kind="stable")
+
+
+def node_nested_dissection(A: sp.spmatrix) -> np.ndarray | None:
+    """A nested-dissection fill-reducing order (:func:`dominated_dissection`, METIS through
+    pymetis) of the node graph of a structurally symmetric CSR matrix over node-interleaved DOFs
+    (3 per node), or None where its size is not a multiple of three, it has fewer than
+    MIN_DISSECTED_BLOCKS nodes, or pymetis is not installed. ``order[i]`` is the node block that
+    comes i-th (PARDISO's ``perm`` with iparm[4] = 1, block form). It serves any matrix of the
+    same node pattern (K - sigma M of a K, whatever entries the sum cancels).
+
+    Why not PARDISO's own METIS: on the node graph of the 1.1 M-DOF benchmark wheelset (365 k
+    blocks of 3 x 3) METIS 5 with its default options gave a single-precision factor of 846 M
+    entries against PARDISO's 934 M, and PARDISO factorised it in 24.5 s against 34.0 s. Why
+    METIS on the undominated nodes only (the 52.9 k vertices of the Tet10 mesh): the ordering
+    takes 1.3 s (node graph 0.5, dominance 0.2, METIS 0.4, placement 0.2) where METIS on the
+    whole node graph took 5.8 s, for 866 M factor entries and 66.3 GFLOP against 846 M and
+    74.7 GFLOP; measured alternated in one process, factorisation 26.2-27.3 s against
+    26.4-28.8 s and 16-column solves 1.54-1.64 against 1.78-2.01 s (bigger supernodes). The
+    order is deterministic (METIS's fixed seed): factors and solves keep their bits from run to
+    run."""
     A = sp.csr_matrix(A)
     if A.shape[0] % 3 or A.shape[0] // 3 < MIN_DISSECTED_BLOCKS:
         return None
     if not A.has_sorted_indices:
         A = A.sorted_indices()
-    ptr, idx = _node_graph(A.indptr, A.indices, A.shape[0] // 3)
-    return _without_diagonal(ptr, idx)
-
-
-def node_nested_dissection(A: sp.spmatrix) -> np.ndarray | None:
-    """METIS's nested-dissection fill-reducing order (pymetis) of the node graph of a structurally
-    symmetric CSR matrix over node-interleaved DOFs (3 per node), or None where its size is not a
-    multiple of three, it has fewer than MIN_DISSECTED_BLOCKS nodes, or pymetis is not installed.
-    ``order[i]`` is the node block that comes i-th (PARDISO's ``perm`` with iparm[4] = 1, block form).
-    It serves any matrix of the same node pattern (K - sigma M of a K, whatever entries the sum
-    cancels), so an eigen solve orders K's while it forms K - sigma M (:class:`BackgroundDissection`).
-
-    Why not PARDISO's own METIS: on the node graph of the 1.1 M-DOF benchmark wheelset (365 k
-    blocks of 3 x 3) METIS 5 with its default options gave a single-precision factor of 846 M
-    entries against PARDISO's 934 M (920 M from PARDISO on the DOF graph), and PARDISO factorised
-    it in 24.5 s against 34.0 s, its 16-column solves in 1.75 against 1.90 s; the ordering took
-    5.3 s and PARDISO's analysis then 0.8 s, against 4.9 s for its analysis with its own
-    ordering. The order is deterministic (METIS's fixed seed): factors and solves keep their bits
-    from run to run."""
-    graph = _node_adjacency(A)
-    return None if graph is None else _metis_order(*graph)
-
-
-#: the child process of :class:`BackgroundDissection`: the graph from the .npz file named by its
-#: argument, METIS's order out on stdout
-_METIS_CHILD = """
-import sys
-import numpy as np
-import pymetis
-graph = np.load(sys.argv[1])
-order, _ = pymetis.nested_dissection(adjacency=pymetis.CSRAdjacency(graph["ptr"], graph["idx"]))
-sys.stdout.buffer.write(np.asarray(order, dtype=np.int64).tobytes())
-"""
-
-
-class BackgroundDissection:
-    """:func:`node_nested_dissection` of A made in a child process while the caller goes on;
-    :meth:`result` waits for it.
-
-    Why a process: pymetis holds the interpreter lock while METIS runs (5-6 s at 1.1 M DOF), so
-    in a thread it stalled every other thread of the process, the caller's included (M's
-    renumbering beside it took 6.2 s instead of 0.7 s). Started after K is renumbered, METIS runs
-    beside the renumbering of M and the forming of K - sigma M and its block form. The graph goes
-    to the child in a temporary file (a pipe would let a child that died kill this process with
-    SIGPIPE where that signal is not ignored, as in pytest-xdist's workers). Where the child
-    cannot run or fails (no interpreter at ``sys.executable``, no pymetis there) the order is made
-    in this process instead, so the result is the same."""
-
-    def __init__(self, A: sp.spmatrix) -> None:
-        self._graph = _node_adjacency(A)
-        self._order = None
-        self._process = None
-        self._path = None
-        if self._graph is None:
-            return
-        try:
-            handle, self._path = tempfile.mkstemp(suffix=".npz", prefix="wheelflex-graph-")
-            with os.fdopen(handle, "wb") as stream:
-                np.savez(stream, ptr=self._graph[0], idx=self._graph[1])
-            self._process = subprocess.Popen([sys.executable, "-c", _METIS_CHILD, self._path],
-                                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                             stderr=subprocess.DEVNULL)
-        except OSError:
-            self._process = None
-
-    def _remove(self) -> None:
-        if self._path is not None:
-            try:
-                os.unlink(self._path)
-            except OSError:
-                pass
-            self._path = None
-
-    def result(self) -> np.ndarray | None:
-        """The order of the node blocks (or None where A is small or not node-interleaved); the
-        same array on every call."""
-        if self._graph is None:
-            return self._order
-        try:
-            if self._process is not None:
-                out = self._process.stdout.read()
-                self._process.stdout.close()
-                if self._process.wait() == 0 and len(out) == 8 * (self._graph[0].size - 1):
-                    self._order = np.frombuffer(out, dtype=np.int64).copy()
-                self._process = None
-            if self._order is None:
-                self._order = _metis_order(*self._graph)
-            self._graph = None
-            return self._order
-        finally:
-            self._remove()
-
-    def __del__(self) -> None:
-        if getattr(self, "_process", None) is not None and self._process.poll() is None:
-            self._process.kill()
-            self._process.wait()
-        if getattr(self, "_path", None) is not None:
-            self._remove()
+    return dominated_dissection(*_node_graph(A.indptr, A.indices, A.shape[0] // 3))

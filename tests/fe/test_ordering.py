@@ -105,13 +105,6 @@ def test_nested_dissection_orders_the_node_blocks_for_pardiso(cylinder_model, mo
     order = ordering.node_nested_dissection(A)
     assert order is not None and np.array_equal(np.sort(order), np.arange(blocks))
     assert np.array_equal(ordering.node_nested_dissection(A), order)
-    # made in a child process (pymetis holds the interpreter lock), or here where that cannot run
-    pending = ordering.BackgroundDissection(A)
-    assert np.array_equal(pending.result(), order) and pending.result() is pending.result()
-    for broken in ("/nonexistent/python", "/bin/false"):  # no interpreter; a child that fails
-        monkeypatch.setattr(ordering.sys, "executable", broken)
-        pending = ordering.BackgroundDissection(A)
-        assert np.array_equal(pending.result(), order) and pending.result() is pending.result()
     assert not np.array_equal(order, np.arange(blocks))  # an order of its own, not the banded one
     # a factor given no order is made in METIS's (the same elimination, entry for entry)
     default, given = linear.factorize(A), linear.factorize(A, fill_order=order)
@@ -130,3 +123,48 @@ def test_nested_dissection_orders_the_node_blocks_for_pardiso(cylinder_model, mo
     with pytest.raises(ValueError, match="fill order"):
         linear.factorize(A, fill_order=order[:-1])
     assert ordering.node_nested_dissection(A[:-1, :-1]) is None  # not whole node blocks
+
+
+def test_the_dissection_orders_the_vertices_and_places_the_mid_edge_nodes(cylinder_model, monkeypatch):
+    """The undominated nodes of a Tet10 matrix's node graph are the mesh's vertices; every
+    mid-edge node comes right after a vertex of its elements, where eliminating it adds no fill;
+    and the factor has about as few entries as with METIS's order of the whole node graph."""
+    from fe.solvers import linear
+
+    mesh = cylinder_model.mesh
+    K = cylinder_model.K.tocsr()
+    K.sort_indices()
+    ptr, idx = ordering._with_diagonal(*ordering._node_graph(K.indptr, K.indices, mesh.n_nodes))
+    assert np.all(idx[ptr[:-1]] <= np.arange(mesh.n_nodes))  # (every node in its own row)
+    dominated = ordering._dominated(ptr, idx)
+    vertices = np.zeros(mesh.n_nodes, dtype=bool)
+    vertices[np.unique(mesh.cells[:, :4])] = True
+    assert np.array_equal(~dominated, vertices)
+    pytest.importorskip("pymetis")
+    order = ordering.dominated_dissection(ptr, idx)
+    assert np.array_equal(np.sort(order), np.arange(mesh.n_nodes))
+    # the vertex that comes last before each mid-edge node is one of its element's: a mid-edge
+    # node follows its earliest dominator, a vertex of every element around the edge
+    ranks = np.cumsum(vertices[order]) - 1
+    last_vertex = np.empty(mesh.n_nodes, dtype=np.int64)
+    last_vertex[order] = order[vertices[order]][ranks]
+    for k in range(4, 10):
+        before = last_vertex[mesh.cells[:, k]]
+        assert np.all((mesh.cells[:, :4] == before[:, None]).any(axis=1))
+    if "pardiso" not in linear.available_solvers():
+        return
+    A = (K + 1e-3 * sp.diags(K.diagonal())).tocsr()
+    placed = linear.factorize(A, fill_order=order)
+    # about as few factor entries as METIS's order of the whole node graph (7 times the nodes;
+    # 10 % more here, 2.4 % more at 1.1 M DOF, with fewer operations and faster solves)
+    no_loops = sp.csr_matrix((np.ones(idx.size), idx, ptr)).tolil()
+    no_loops.setdiag(0)
+    no_loops = no_loops.tocsr()
+    no_loops.eliminate_zeros()
+    whole = linear.factorize(A, fill_order=ordering._metis_order(no_loops.indptr.astype(np.int64),
+                                                                 no_loops.indices.astype(np.int64)))
+    assert placed.factor_nonzeros < 1.15 * whole.factor_nonzeros
+    whole.free()
+    x = np.random.default_rng(4).standard_normal(A.shape[0])
+    assert np.abs(placed.solve(A @ x) - x).max() < 1e-8 * np.abs(x).max()
+    placed.free()
