@@ -118,7 +118,7 @@ def element_scalar_mass(mesh: Mesh, elements: np.ndarray, rho: np.ndarray, det: 
     determinants at the mass rule's points, (e, q), if the caller has them)."""
     rule = mesh.element.mass_rule
     if det is None:
-        det, _ = element_geometry(mesh, elements, rule.points)
+        det, _ = element_geometry(mesh, elements, rule.points, gradients=False)
     N = mesh.element.shape(rule.points)  # (q, n)
     n = N.shape[1]
     w = det * rule.weights * rho[:, None]  # (e, q)
@@ -177,7 +177,7 @@ def _assemble_mass(mesh: Mesh, materials: Materials, pattern: NodePattern | None
     nodal = np.zeros(mesh.n_nodes)
     totals = [0.0, 0.0, np.zeros(3), np.zeros((3, 3))]
     for el in element_chunks(mesh, "mass", progress):
-        det, _ = element_geometry(mesh, el, rule.points)
+        det, _ = element_geometry(mesh, el, rule.points, gradients=False)
         cells = mesh.cells[el]
         Me = element_scalar_mass(mesh, el, rho[el], det)
         scatter_scalar(cells, Me, pattern.indptr, pattern.indices, data)

@@ -10,41 +10,17 @@ import numpy as np
 
 from wheelflex.errors import InputError
 
+from .kernels import jacobian_geometry
 from .mesh import Mesh
+from .solvers.dense import over_chunks
 
 #: an element whose |J| / (longest edge)^3 falls below this is degenerate (a regular tet gives 0.71)
 DEGENERATE_RATIO = 1e-8
 
 
-def jacobians(X: np.ndarray, dN: np.ndarray) -> np.ndarray:
-    """Jacobians J[e, q, i, j] = d x_i / d xi_j for element coordinates X (e, n, 3), dN (q, n, 3)."""
-    return np.einsum("eni,qnj->eqij", X, dN)  # no BLAS: the same bits with any thread count
-
-
-def det_and_inverse(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Determinant and inverse of a stack of 3x3 matrices (..., 3, 3), by cofactors (fast, exact)."""
-    a, b, c = J[..., 0, 0], J[..., 0, 1], J[..., 0, 2]
-    d, e, f = J[..., 1, 0], J[..., 1, 1], J[..., 1, 2]
-    g, h, i = J[..., 2, 0], J[..., 2, 1], J[..., 2, 2]
-    co = np.empty_like(J)
-    co[..., 0, 0] = e * i - f * h
-    co[..., 0, 1] = c * h - b * i
-    co[..., 0, 2] = b * f - c * e
-    co[..., 1, 0] = f * g - d * i
-    co[..., 1, 1] = a * i - c * g
-    co[..., 1, 2] = c * d - a * f
-    co[..., 2, 0] = d * h - e * g
-    co[..., 2, 1] = b * g - a * h
-    co[..., 2, 2] = a * e - b * d
-    det = a * co[..., 0, 0] + b * co[..., 1, 0] + c * co[..., 2, 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = co / det[..., None, None]
-    return det, inv
-
-
 def element_geometry(
-    mesh: Mesh, elements: np.ndarray, points: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+    mesh: Mesh, elements: np.ndarray, points: np.ndarray, gradients: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
     """|J| and physical shape gradients of some elements at reference points.
 
     Parameters
@@ -55,12 +31,14 @@ def element_geometry(
         Element indices.
     points : ndarray, shape (q, 3)
         Reference coordinates.
+    gradients
+        False where only |J| is wanted (mass, volumes): ``grad`` is then None.
 
     Returns
     -------
     detJ : ndarray, shape (e, q)
         Jacobian determinants (6 x volume for a straight element), m^3.
-    grad : ndarray, shape (e, q, n, 3)
+    grad : ndarray, shape (e, q, n, 3), or None
         dN_a / dx_i, 1/m.
 
     Raises
@@ -68,19 +46,22 @@ def element_geometry(
     InputError
         If an element is inverted (|J| <= 0) or degenerate at any of ``points`` or at its corners.
     """
-    X = mesh.nodes[mesh.cells[elements]]
-    check_points = np.vstack([points, mesh.element.reference_nodes[:4]])
-    J = jacobians(X, mesh.element.shape_grad(check_points))
-    det, inv = det_and_inverse(J)
-    _check_orientation(mesh, elements, X, det)
+    cells = np.ascontiguousarray(mesh.cells[elements])
+    nodes = np.ascontiguousarray(mesh.nodes, dtype=float)
+    # |J| also at the corners: an element can be inverted there and nowhere at the points
+    dN = np.ascontiguousarray(mesh.element.shape_grad(np.vstack([points, mesh.element.reference_nodes[:4]])))
     q = len(points)
-    dN = mesh.element.shape_grad(points)
-    grad = np.einsum("qnj,eqji->eqni", dN, inv[:, :q])  # no BLAS, as above
-    return det[:, :q], grad
+    n_grad = q if gradients else 0
+    det = np.empty((cells.shape[0], dN.shape[0]))
+    grad = np.empty((cells.shape[0], n_grad, dN.shape[1], 3))
+    # row chunks of elements on the dense module's thread pool (the kernel releases the GIL)
+    over_chunks(cells.shape[0], lambda a, b: jacobian_geometry(nodes, cells[a:b], dN, n_grad, det[a:b], grad[a:b]),
+                rows=8192)
+    _check_orientation(mesh, elements, nodes[cells[:, :4]], det)
+    return det[:, :q], grad if gradients else None
 
 
-def _check_orientation(mesh: Mesh, elements: np.ndarray, X: np.ndarray, det: np.ndarray) -> None:
-    corners = X[:, :4]
+def _check_orientation(mesh: Mesh, elements: np.ndarray, corners: np.ndarray, det: np.ndarray) -> None:
     edges = corners[:, [1, 2, 3, 2, 3, 3]] - corners[:, [0, 0, 0, 1, 1, 2]]
     longest = np.sqrt((edges**2).sum(axis=2).max(axis=1))
     ratio = det.min(axis=1) / np.maximum(longest, np.finfo(float).tiny) ** 3
@@ -103,4 +84,4 @@ def check_elements(mesh: Mesh, chunk: int = 65536) -> None:
     """Raise :class:`InputError` if any element is inverted or degenerate."""
     rule = mesh.element.stiffness_rule
     for start in range(0, mesh.n_elements, chunk):
-        element_geometry(mesh, np.arange(start, min(start + chunk, mesh.n_elements)), rule.points)
+        element_geometry(mesh, np.arange(start, min(start + chunk, mesh.n_elements)), rule.points, gradients=False)

@@ -1,8 +1,11 @@
-"""Compiled inner loops of assembly: per-element contraction and scatter into a node-pair pattern.
+"""Compiled inner loops of assembly: element geometry, per-element contraction and scatter into a
+node-pair pattern.
 
-The element geometry (Jacobians, shape gradients) stays vectorised numpy in :mod:`fe.geometry`;
-only the loop that contracts gradients into element matrices and adds them into the global data
-is compiled with numba. In numpy that step needs large temporaries and ``np.add.at``, whose
+The element geometry (Jacobians, their determinants, physical shape gradients at quadrature
+points) is a small fixed loop per element: numpy's einsum took 8.6 s over the passes of a
+958 k-DOF reduction (assembly, stresses, geometric stiffness), its compiled form below a fraction
+of that. The loop that contracts gradients into element matrices and adds them into the global
+data is compiled with numba too. In numpy that step needs large temporaries and ``np.add.at``, whose
 random access grows slow on big meshes (8 k elements/s at 0.8 M DOF, against about 100 k
 elements/s here). Each kernel finds the entry of node pair (a, b) by binary search in row a of
 the CSR pattern, so no global key array is kept.
@@ -24,6 +27,55 @@ def _entry(indptr: np.ndarray, indices: np.ndarray, row: int, col: int) -> int:
         else:
             hi = mid
     return lo
+
+
+@njit(cache=True, nogil=True, error_model="numpy")  # (numpy's division: 1/0 is inf, not an exception)
+def jacobian_geometry(
+    nodes: np.ndarray, cells: np.ndarray, dN: np.ndarray, n_grad: int, det: np.ndarray, grad: np.ndarray,
+) -> None:
+    """det[e, q] = |J| at each of the points of dN, and grad[e, q, a, :] = dN_a/dx at the first
+    ``n_grad`` of them, for the elements ``cells``.
+
+    J_ij = sum_a x_a,i dN_a/dxi_j, and dN_a/dx_i = sum_j dN_a/dxi_j (J^-1)_ji by cofactors (a
+    zero |J| gives infinities, caught by the caller's orientation check). Each element's sums
+    run in a fixed order: the same bits whatever thread runs the element.
+
+    nodes (N, 3) m; cells (e, n); dN (q, n, 3) reference gradients; det (e, q) out;
+    grad (e, n_grad, n, 3) out, 1/m.
+    """
+    n_q, n_nodes = dN.shape[0], dN.shape[1]
+    J = np.empty((3, 3))
+    inv = np.empty((3, 3))
+    for e in range(cells.shape[0]):
+        for q in range(n_q):
+            for i in range(3):
+                for j in range(3):
+                    J[i, j] = 0.0
+            for a in range(n_nodes):
+                node = cells[e, a]
+                for i in range(3):
+                    x = nodes[node, i]
+                    for j in range(3):
+                        J[i, j] += x * dN[q, a, j]
+            c00 = J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1]
+            c10 = J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2]
+            c20 = J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]
+            d = J[0, 0] * c00 + J[0, 1] * c10 + J[0, 2] * c20
+            det[e, q] = d
+            if q >= n_grad:
+                continue
+            inv[0, 0] = c00 / d
+            inv[0, 1] = (J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2]) / d
+            inv[0, 2] = (J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1]) / d
+            inv[1, 0] = c10 / d
+            inv[1, 1] = (J[0, 0] * J[2, 2] - J[0, 2] * J[2, 0]) / d
+            inv[1, 2] = (J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2]) / d
+            inv[2, 0] = c20 / d
+            inv[2, 1] = (J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1]) / d
+            inv[2, 2] = (J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]) / d
+            for a in range(n_nodes):
+                for i in range(3):
+                    grad[e, q, a, i] = dN[q, a, 0] * inv[0, i] + dN[q, a, 1] * inv[1, i] + dN[q, a, 2] * inv[2, i]
 
 
 @njit(cache=True, nogil=True)

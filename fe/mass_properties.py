@@ -68,7 +68,7 @@ def mass_properties(mesh: Mesh, materials: Materials, chunk: int = 65536) -> Mas
     totals = [0.0, 0.0, np.zeros(3), np.zeros((3, 3))]
     for start in range(0, mesh.n_elements, chunk):
         el = np.arange(start, min(start + chunk, mesh.n_elements))
-        det, _ = element_geometry(mesh, el, rule.points)
+        det, _ = element_geometry(mesh, el, rule.points, gradients=False)
         x = np.einsum("qn,eni->eqi", N, mesh.nodes[mesh.cells[el]])
         for i, part in enumerate(element_moments(x, det * rule.weights, rho[el])):
             totals[i] = totals[i] + part

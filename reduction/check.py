@@ -15,6 +15,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linear_sum_assignment
 
+from fe.solvers.dense import tall_gram
+from fe.solvers.products import block_product
+
 from .basis import ReducedBasis
 
 #: the frequency error a reduced body may show (the 5 % rule of papers 001 and 004)
@@ -28,9 +31,11 @@ def mac_matrix(A: np.ndarray, B: np.ndarray, M: sp.spmatrix, chunk: int = 32) ->
 
     Only M A is formed whole; B (often the larger, a reduced basis) is taken a column block at a
     time (a block's copy and its product with M were 2 GB of a 958 k-DOF reduction's peak when it
-    was the whole basis)."""
+    was the whole basis). The products with M are MKL's threaded ones where it loads (scipy's,
+    single-threaded, took 4.1 s of a 958 k-DOF reduction's check)."""
+    M = block_product(M)
     MA = M @ A
-    cross = MA.T @ B
+    cross = tall_gram(MA, B)
     b_norm = np.concatenate([np.einsum("ij,ij->j", B[:, k:k + chunk], M @ B[:, k:k + chunk])
                              for k in range(0, B.shape[1], chunk)]) if B.shape[1] else np.zeros(0)
     return cross**2 / (np.einsum("ij,ij->j", A, MA)[:, None] * b_norm[None, :])

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from fe.solvers.dense import tall_gram
 from fe.solvers.products import block_product
 
 
@@ -87,7 +88,9 @@ def mass_invariants(
                 break
             UB = UA if b == a else (T @ elastic[:, b:b + chunk]).reshape(n_nodes, 3, -1)
             cb, ca = UB.shape[2], WA.shape[2]
-            gram = UB.reshape(n_nodes, 3 * cb).T @ WA.reshape(n_nodes, 3 * ca)  # rows (p, i), columns (r, j)
+            # rows (p, i), columns (r, j); by row chunks on both threads (one BLAS call on one thread
+            # took 2 s of the 4.5 s at 958 k DOF, 126 vectors: 90 GFLOP)
+            gram = tall_gram(UB.reshape(n_nodes, 3 * cb), WA.reshape(n_nodes, 3 * ca))
             block = gram.reshape(3, cb, 3, ca).transpose(1, 3, 0, 2)  # P[b-block, a-block] as (i, j, p, r)
             P[b:b + chunk, a:a + chunk] = block
             # P[j, i, r, p] = P[i, j, p, r]: the lower blocks by symmetry, without a second product

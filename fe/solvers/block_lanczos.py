@@ -79,11 +79,15 @@ def m_orthonormalise_gram(X: np.ndarray, MX: np.ndarray, overwrite: bool = False
 #: the second rounding level), and twice as fast as the row-chunked Householder QR: 0.18 s
 #: against 0.36 s for a 1.1 M x 16 block here, most of it the Householder panels. Worse-
 #: conditioned blocks (the near-dependent directions of a Lanczos space that is running out)
-#: take the Householder path, and so do float64 blocks: there Cholesky QR moved an undeflated
-#: solve's frequencies at its rounding floor (SuperLU, 26 k DOF: 4.3e-9 to 6.2e-9 from a
-#: deflated solve), and the single-precision search, which is refined afterwards, is where the
-#: time goes
+#: take the Householder path.
 CHOLESKY_QR_MIN_RATIO = 1e-8
+#: the same for a float64 block, stricter: the first pass then leaves Q^T M Q - I near
+#: eps64 * 1e4 = 2e-12 before the second removes it. With the float32 limit, Cholesky QR moved
+#: an undeflated solve's frequencies at its rounding floor (SuperLU, 26 k DOF: 4.3e-9 to 6.2e-9
+#: from a deflated solve). On the double-precision free-free search of a 958 k-DOF reduction
+#: (240 solves in 16-column blocks) every block took it: orthogonalisation 12.6 s against
+#: 14.5-15.2 s, frequencies within 3e-13
+CHOLESKY_QR_MIN_RATIO_DOUBLE = 1e-4
 
 
 def cholesky_qr2(
@@ -91,23 +95,24 @@ def cholesky_qr2(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """X = Q R with Q^T M Q = I by Cholesky QR twice, or None where that is not safe.
 
-    None means: X is not float32 (see CHOLESKY_QR_MIN_RATIO); or it has a column direction of
-    Euclidean length within 10x of ``floor``, the caller's rank threshold (such a direction may
-    have to be dropped, which needs the rank-revealing path); or its M-Gram matrix is worse
-    conditioned than 1 / CHOLESKY_QR_MIN_RATIO. The Gram matrices are summed in float64 (X's
-    entries are exact there), so X is orthonormalised as accurately as float32 can store Q.
-    Q and M Q (from the given M X: no sparse product) are new float32 arrays; R (b, b) is upper
-    triangular, float64.
+    None means: X is neither float32 nor float64; or it has a column direction of Euclidean
+    length within 10x of ``floor``, the caller's rank threshold (such a direction may have to be
+    dropped, which needs the rank-revealing path); or its M-Gram matrix is worse conditioned
+    than 1 / CHOLESKY_QR_MIN_RATIO (1 / CHOLESKY_QR_MIN_RATIO_DOUBLE for float64). The Gram
+    matrices are summed in float64 (a float32 X's entries are exact there), so X is
+    orthonormalised as accurately as its precision can store Q. Q and M Q (from the given M X:
+    no sparse product) are new arrays of X's precision; R (b, b) is upper triangular, float64.
     """
     b = X.shape[1]
-    if b == 0 or X.dtype != np.float32:
+    if b == 0 or X.dtype not in (np.float32, np.float64):
         return None
+    min_ratio = CHOLESKY_QR_MIN_RATIO if X.dtype == np.float32 else CHOLESKY_QR_MIN_RATIO_DOUBLE
     E, G = tall_grams_double(X, X, MX)
     if not np.linalg.eigvalsh(E)[0] > (10.0 * floor) ** 2:
         return None
     G = 0.5 * (G + G.T)
     w = np.linalg.eigvalsh(G)
-    if not w[0] >= CHOLESKY_QR_MIN_RATIO * w[-1] > 0.0:
+    if not w[0] >= min_ratio * w[-1] > 0.0:
         return None
     L = np.linalg.cholesky(G)
     to_first = sla.solve_triangular(L, np.eye(b), lower=True).T.astype(X.dtype)  # L^-T
@@ -125,8 +130,7 @@ def m_orthonormalise(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """X = Q R with Q^T M Q = I, stably, given M X.
 
-    A well-conditioned float32 block, the usual case in a single-precision search, is done by
-    :func:`cholesky_qr2`. Otherwise a Householder QR with an SVD of its small triangle,
+    A well-conditioned block, the usual case, is done by :func:`cholesky_qr2`. Otherwise a Householder QR with an SVD of its small triangle,
     X = U S V^T, gives an orthonormal, well-conditioned factor and reveals the rank (singular
     values below ``rank_tol * reference`` are dropped: those directions are already in the
     space); only then is the Gram matrix in M formed, whose condition is that of M alone. A Gram

@@ -278,20 +278,9 @@ def _inside(ptr, idx, m, u):
 
 
 @njit(cache=True, nogil=True)
-def _dominated(ptr, idx):
-    """Which nodes are dominated: N[m] lies inside the closed neighbourhoods of two neighbours
-    larger than it, or equals that of a neighbour of lower index (twins count once).
-
-    A Tet10 mid-edge node is dominated by the two vertices of its edge (every element around
-    the edge holds both); a vertex by no node. The undominated nodes, with the graph's edges
-    among them, are the vertex graph of the mesh (on the benchmark wheelset exactly its 52 908
-    corner nodes of 364 912), built from the matrix alone. Requiring two dominators keeps the
-    few surface vertices whose every element holds one edge (one dominator, and a mid-edge twin)
-    among the undominated: placed like mid-edge nodes, those 1 265 vertices cost 2.5 % more
-    factor entries."""
-    n = ptr.size - 1
-    dominated = np.zeros(n, dtype=np.bool_)
-    for m in range(n):
+def _dominated_rows(ptr, idx, start, stop, dominated):
+    """dominated[m] for the nodes start <= m < stop (:func:`_dominated`)."""
+    for m in range(start, stop):
         size = ptr[m + 1] - ptr[m]
         count = 0
         for k in range(ptr[m], ptr[m + 1]):
@@ -304,6 +293,29 @@ def _dominated(ptr, idx):
                 if count >= 2:
                     dominated[m] = True
                     break
+
+
+#: nodes per task of the dominance test: small, so that the two threads share the slow rows
+#: (an RBE3's slave nodes, each a neighbour of all the others) wherever they sit in the order
+DOMINANCE_ROWS = 4096
+
+
+def _dominated(ptr: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Which nodes are dominated: N[m] lies inside the closed neighbourhoods of two neighbours
+    larger than it, or equals that of a neighbour of lower index (twins count once).
+
+    A Tet10 mid-edge node is dominated by the two vertices of its edge (every element around
+    the edge holds both); a vertex by no node. The undominated nodes, with the graph's edges
+    among them, are the vertex graph of the mesh (on the benchmark wheelset exactly its 52 908
+    corner nodes of 364 912), built from the matrix alone. Requiring two dominators keeps the
+    few surface vertices whose every element holds one edge (one dominator, and a mid-edge twin)
+    among the undominated: placed like mid-edge nodes, those 1 265 vertices cost 2.5 % more
+    factor entries. Each node's test reads only the graph, so the nodes are shared among the
+    dense module's threads (0.9-1.0 s on one thread for the RBE3-coupled graph of a 958 k-DOF
+    reduction, its slave cliques most of it)."""
+    n = ptr.size - 1
+    dominated = np.zeros(n, dtype=np.bool_)
+    over_chunks(n, lambda a, b: _dominated_rows(ptr, idx, a, b, dominated), DOMINANCE_ROWS)
     return dominated
 
 

@@ -179,9 +179,10 @@ def test_m_orthonormalise_keeps_the_small_directions_of_an_ill_conditioned_block
 def test_cholesky_qr_serves_well_conditioned_float32_blocks_only():
     """The fast path of m_orthonormalise: a float32 block of M-condition 1e3 comes out
     M-orthonormal to float32 rounding with X = Q R, R triangular, spanning what the Householder
-    path spans (to float32 rounding times the condition); a block of condition 1e5, a float64
-    block, and a block with a direction near the rank threshold are left to the Householder
-    path (None)."""
+    path spans (to float32 rounding times the condition); a float64 block of condition 30 comes
+    out M-orthonormal to float64 rounding; a float32 block of condition 1e5, a float64 block of
+    condition 1e3 (its Gram matrix's, 1e6, beyond the float64 limit), and a block with a
+    direction near the rank threshold are left to the Householder path (None)."""
     from fe.solvers.block_lanczos import cholesky_qr2, m_orthonormalise
 
     rng = np.random.default_rng(12)
@@ -189,9 +190,9 @@ def test_cholesky_qr_serves_well_conditioned_float32_blocks_only():
     M = sp.diags(rng.uniform(0.5, 2.0, n)).tocsr()
     U, _ = np.linalg.qr(rng.standard_normal((n, b)))
 
-    def block(condition: float) -> np.ndarray:
+    def block(condition: float, dtype: type = np.float32) -> np.ndarray:
         spread = np.diag(condition ** -np.linspace(0.0, 1.0, b))
-        return (U @ spread @ np.linalg.qr(rng.standard_normal((b, b)))[0]).astype(np.float32)
+        return (U @ spread @ np.linalg.qr(rng.standard_normal((b, b)))[0]).astype(dtype)
 
     X = block(1e3)
     MX = (M @ X).astype(np.float32)
@@ -208,6 +209,10 @@ def test_cholesky_qr_serves_well_conditioned_float32_blocks_only():
     poor = block(1e5)
     assert cholesky_qr2(poor, (M @ poor).astype(np.float32), 0.0) is None
     assert cholesky_qr2(X.astype(float), M @ X.astype(float), 0.0) is None
+    good = block(30.0, np.float64)
+    Q, MQ, R = cholesky_qr2(good, M @ good, 1e-12 * np.linalg.norm(good))
+    assert Q.dtype == np.float64 and np.abs(Q.T @ (M @ Q) - np.eye(b)).max() < 1e-14
+    assert np.abs(Q @ R - good).max() < 1e-13 * np.abs(good).max() and np.allclose(MQ, M @ Q, rtol=0, atol=1e-14)
     smallest = np.linalg.svd(X.astype(float), compute_uv=False)[-1]
     assert cholesky_qr2(X, MX, smallest / 5) is None  # within 10x of the rank threshold
 

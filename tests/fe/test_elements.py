@@ -53,3 +53,29 @@ def test_gmsh_tet10_nodes_sit_on_the_documented_edges(tmp_path):
     X = mesh.nodes[mesh.cells]
     for k, (i, j) in enumerate(Tet10.edges):
         assert np.allclose(X[:, 4 + k], 0.5 * (X[:, i] + X[:, j]), atol=1e-12)
+
+
+def test_compiled_geometry_matches_numpy_on_curved_elements(rng):
+    # the compiled Jacobian kernel against numpy's determinant and inverse, on Tet10 elements
+    # whose mid-edge nodes are moved off the edges (curved, |J| varying over the element)
+    from fe.geometry import element_geometry
+    from fe.mesh import from_arrays
+
+    n_el = 40
+    elements = []
+    for _ in range(n_el):
+        x = 0.05 * (Tet10.reference_nodes + 0.03 * rng.standard_normal((10, 3))) @ (np.eye(3) + 0.3 * rng.normal(size=(3, 3)))
+        if np.linalg.det(x[1:4] - x[0]) < 0:
+            x[:, 0] *= -1.0  # mirrored: the same node order, now positively oriented
+        elements.append(x + rng.normal(size=3))
+    nodes = np.concatenate(elements)
+    cells = np.arange(10 * n_el).reshape(n_el, 10)
+    mesh = from_arrays(nodes, cells, "tetra10")
+    points = Tet10.stiffness_rule.points
+    det, grad = element_geometry(mesh, np.arange(n_el), points)
+    dN = Tet10.shape_grad(points)
+    J = np.einsum("eni,qnj->eqij", nodes[cells], dN)
+    assert np.allclose(det, np.linalg.det(J), rtol=1e-12, atol=0)
+    assert np.allclose(grad, np.einsum("qnj,eqji->eqni", dN, np.linalg.inv(J)), rtol=1e-11, atol=1e-9)
+    only_det, none = element_geometry(mesh, np.arange(n_el), points, gradients=False)
+    assert none is None and np.array_equal(only_det, det)
