@@ -21,6 +21,7 @@ inertia-relief attachment modes load.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,7 @@ from fe.mass_properties import rigid_body_modes
 from fe.mesh import Mesh
 from fe.rotating import skew
 from fe.solvers.ordering import locality_order, permute_symmetric
+from fe.solvers.products import NodeBlockMass, with_fast_product
 from fe.solvers.sparse_kernels import linear_combination
 from wheelflex.errors import InputError
 
@@ -340,17 +342,22 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
                 vals += [to_master[j], to_others[j]]
     T = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(3 * n_nodes, next_master))
-    return CoupledModel(T, _congruent(K, T, free), _congruent(M, T, free), interface_dofs, tuple(interfaces), free)
+    return CoupledModel(T, _congruent(K, T, free), _congruent(M, T, free, nodes.size), interface_dofs,
+                        tuple(interfaces), free)
 
 
-def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray) -> sp.csr_matrix:
+def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray, node_blocks: int | None = None) -> sp.csr_matrix:
     """T^T A T for a symmetric A and a T whose rows at the DOFs ``free`` are unit vectors onto the
     first len(free) coupled DOFs, in order, and whose other rows E, those of the eliminated DOFs
     (d), hold the interface couplings: A_ff, widened, plus E^T A_df, its transpose A_fd E, and
     E^T A_dd E, which involve only the few eliminated DOFs. A_ff is taken in q's order by one
     compiled selection (:func:`fe.solvers.ordering.permute_symmetric`, about 0.7 s for the K of a
     958 k-DOF wheelset, where scipy's row and then column selections made a copy of nearly all of
-    A between them) and the sum by one merge."""
+    A between them) and the sum by one merge.
+
+    ``node_blocks``: the first 3 node_blocks coupled DOFs are whole nodes (x, y, z each). Where A
+    acts alike on x, y and z there (a mass M_s (x) I3), the result carries the faster product of
+    :class:`fe.solvers.products.NodeBlockMass` for :func:`fe.solvers.products.block_product`."""
     A = sp.csr_matrix(A)
     n = T.shape[1]
     is_eliminated = np.ones(A.shape[0], dtype=bool)
@@ -364,11 +371,43 @@ def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray) -> sp.csr_mat
         return sp.csr_matrix((B.data, B.indices, indptr), shape=(n, n))
 
     square = widened(permute_symmetric(A, free))
-    if not eliminated.size:
-        return square
     E = T[eliminated]
     rows_eliminated = A[eliminated]
-    lower = E.T @ rows_eliminated[:, free]  # (n, n_free): E^T A_df; A_fd E is its transpose (A = A^T)
-    inner = E.T @ rows_eliminated[:, eliminated] @ E  # (n, n)
+    coupling = rows_eliminated[:, free]  # A_df
+    lower = E.T @ coupling  # (n, n_free): E^T A_df; A_fd E is its transpose (A = A^T)
+    dependent = rows_eliminated[:, eliminated]  # A_dd
+    inner = E.T @ dependent @ E  # (n, n)
     couplings = (widened(lower.T) + widened(lower) + widened(inner)).tocsr()
-    return linear_combination(square, couplings, 1.0)
+    coupled = linear_combination(square, couplings, 1.0) if eliminated.size else square
+    if node_blocks is None:
+        return coupled
+    node_part = _node_scalar(square, node_blocks)
+    if node_part is None:
+        return coupled
+    scalar, rest = node_part
+    B = sp.csr_matrix((coupling.data, coupling.indices, coupling.indptr), shape=(eliminated.size, n))
+    return with_fast_product(coupled, functools.partial(NodeBlockMass, scalar, rest, E, B, dependent.toarray()))
+
+
+def _node_scalar(S: sp.csr_matrix, k: int) -> tuple[sp.csr_matrix, sp.csr_matrix] | None:
+    """(M_s, R) with S = embed(M_s (x) I3) + R, M_s (k, k) over the first k node blocks and R the
+    entries of S outside them; None where S's node blocks are not of that form."""
+    S = sp.csr_matrix(S)
+    rows = np.repeat(np.arange(S.shape[0]), np.diff(S.indptr))
+    cols = S.indices
+    inside = (rows < 3 * k) & (cols < 3 * k)
+    outside = ~inside
+    counts = np.bincount(rows[outside], minlength=S.shape[0])
+    rest = sp.csr_matrix((S.data[outside], cols[outside], np.concatenate([[0], np.cumsum(counts)])), shape=S.shape)
+    xx = inside & (rows % 3 == 0) & (cols % 3 == 0)
+    scalar = sp.csr_matrix((S.data[xx], (rows[xx] // 3, cols[xx] // 3)), shape=(k, k))
+    if 3 * scalar.nnz != int(inside.sum()):
+        return None  # entries between different directions, or missing ones: not M_s (x) I3
+    # the y-y and z-z entries equal the x-x ones: one probe of both forms on the node blocks
+    probe = np.random.default_rng(0).standard_normal((3 * k, 2))
+    inner = sp.csr_matrix((np.where(inside, S.data, 0.0), cols, S.indptr), shape=S.shape)[:3 * k, :3 * k]
+    direct = inner @ probe
+    blocked = (scalar @ probe.reshape(k, 6)).reshape(3 * k, 2)
+    if not np.abs(direct - blocked).max() <= 1e-13 * max(np.abs(direct).max(), np.finfo(float).tiny):
+        return None
+    return scalar, rest

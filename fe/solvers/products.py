@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -111,12 +112,84 @@ class MklProduct:
             self._handle = None
 
 
+class NodeBlockMass:
+    """``A @ X`` for a mass matrix A = embed(M_s (x) I3) + R + E^T B + B^T E + E^T D E.
+
+    M_s (k, k) is a scalar (node) mass acting alike on x, y, z of the first k node blocks (3 k
+    DOFs, node-interleaved); R holds the few entries beyond that block (DOFs of nodes that kept
+    only some of their three); E, B (e, n) and D (e, e) are the low-rank couplings that
+    eliminating e dependent DOFs adds (:func:`reduction.interfaces.couple`). Why: a coupled
+    wheelset mass held as one CSR matrix stores those couplings densely, 23.5 M of its 47.5 M
+    entries for two RBE3 journals at 958 k DOF, and its M_s (x) I3 part nine entries per node
+    pair where M_s has one; this form multiplies by a ninth of the entries and a few tall-skinny
+    products, with the result of the CSR matrix's product to rounding.
+    """
+
+    def __init__(self, scalar: sp.csr_matrix, rest: sp.csr_matrix, E: sp.csr_matrix, B: sp.csr_matrix,
+                 D: np.ndarray, dtype: type = np.float64) -> None:
+        self.dtype = np.dtype(dtype)
+        self.n_blocks = scalar.shape[0]
+        self.shape = rest.shape
+        self._scalar = block_product(scalar, dtype)
+        self._rest_rows, self._rest = _nonzero_rows(rest, dtype)
+        self._E = sp.csr_matrix(E, dtype=dtype)
+        self._B = sp.csr_matrix(B, dtype=dtype)
+        self._D = np.asarray(D, dtype=dtype)
+        self._Et_rows, self._Et = _nonzero_rows(self._E.T, dtype)
+        self._Bt_rows, self._Bt = _nonzero_rows(self._B.T, dtype)
+
+    def __matmul__(self, X: np.ndarray) -> np.ndarray:
+        X = np.asarray(X, dtype=self.dtype)
+        vector = X.ndim == 1
+        X = np.ascontiguousarray(X.reshape(X.shape[0], -1))
+        b, k = X.shape[1], 3 * self.n_blocks
+        Y = np.empty((self.shape[0], b), dtype=self.dtype)
+        # the node blocks: row a of X[:k] reshaped holds x, y, z of node a, each b wide
+        Y[:k] = (self._scalar @ X[:k].reshape(self.n_blocks, 3 * b)).reshape(k, b)
+        Y[k:] = 0.0
+        if self._rest_rows.size:
+            Y[self._rest_rows] += self._rest @ X
+        EX = self._E @ X
+        if self._Et_rows.size:
+            Y[self._Et_rows] += self._Et @ (self._B @ X + self._D @ EX)
+        if self._Bt_rows.size:
+            Y[self._Bt_rows] += self._Bt @ EX
+        return Y[:, 0] if vector else Y
+
+
+def _nonzero_rows(A: sp.spmatrix, dtype: type) -> tuple[np.ndarray, sp.csr_matrix]:
+    """The rows of A that hold entries, and A's CSR matrix of only those rows."""
+    A = sp.csr_matrix(A, dtype=dtype)
+    rows = np.flatnonzero(np.diff(A.indptr))
+    return rows, A[rows]
+
+
+def with_fast_product(A: sp.spmatrix, product: Callable[[type], object]) -> sp.csr_matrix:
+    """A as a CSR matrix (sharing A's arrays) that :func:`block_product` wraps as ``product(dtype)``
+    (made once per dtype) instead of as its own entries: the same matrix for everything else
+    (factorisations, sums, selections), a faster ``@`` for the solvers' tall blocks."""
+    A = sp.csr_matrix(A)
+    out = _WithFastProduct((A.data, A.indices, A.indptr), shape=A.shape)
+    out.has_sorted_indices = A.has_sorted_indices
+    out.fast_product = functools.cache(lambda dtype: product(np.dtype(dtype)))
+    return out
+
+
+class _WithFastProduct(sp.csr_matrix):
+    # (scipy makes the results of operations on it with its class, without the product: they
+    # are plain matrices to block_product again)
+    fast_product = None
+
+
 def block_product(A, dtype: type = np.float64):
     """A sparse ``A`` wrapped for fast ``A @ X``: MKL when it loads, else the scipy CSR matrix
-    itself; anything else (an :class:`MklProduct`, an operator with ``@``) as it is.
+    itself; a matrix made by :func:`with_fast_product` as its own product; anything else (an
+    :class:`MklProduct`, an operator with ``@``) as it is.
 
     ``dtype`` float32 gives a single-precision product (values, product and result), float32 X
     assumed; without MKL a float32 CSR copy does the same."""
+    if getattr(A, "fast_product", None) is not None:
+        return A.fast_product(dtype)
     if not sp.issparse(A):
         return A  # already wrapped, or an operator of its own
     if _mkl_sparse() is not None:
