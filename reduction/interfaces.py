@@ -400,14 +400,16 @@ def _node_scalar(S: sp.csr_matrix, k: int) -> tuple[sp.csr_matrix, sp.csr_matrix
     counts = np.bincount(rows[outside], minlength=S.shape[0])
     rest = sp.csr_matrix((S.data[outside], cols[outside], np.concatenate([[0], np.cumsum(counts)])), shape=S.shape)
     xx = inside & (rows % 3 == 0) & (cols % 3 == 0)
-    scalar = sp.csr_matrix((S.data[xx], (rows[xx] // 3, cols[xx] // 3)), shape=(k, k))
+    # (S's rows are sorted, so the x-x entries come in CSR order: no sort)
+    scalar_ptr = np.concatenate([[0], np.cumsum(np.bincount(rows[xx] // 3, minlength=k))])
+    scalar = sp.csr_matrix((S.data[xx], cols[xx] // 3, scalar_ptr), shape=(k, k))
     if 3 * scalar.nnz != int(inside.sum()):
         return None  # entries between different directions, or missing ones: not M_s (x) I3
     # the y-y and z-z entries equal the x-x ones: one probe of both forms on the node blocks
-    probe = np.random.default_rng(0).standard_normal((3 * k, 2))
-    inner = sp.csr_matrix((np.where(inside, S.data, 0.0), cols, S.indptr), shape=S.shape)[:3 * k, :3 * k]
-    direct = inner @ probe
-    blocked = (scalar @ probe.reshape(k, 6)).reshape(3 * k, 2)
+    probe = np.zeros((S.shape[0], 2))
+    probe[:3 * k] = np.random.default_rng(0).standard_normal((3 * k, 2))
+    direct = (S @ probe - rest @ probe)[:3 * k]
+    blocked = (scalar @ probe[:3 * k].reshape(k, 6)).reshape(3 * k, 2)
     if not np.abs(direct - blocked).max() <= 1e-13 * max(np.abs(direct).max(), np.finfo(float).tiny):
         return None
     return scalar, rest
