@@ -14,7 +14,7 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from fe.solvers import factorize, free_modes
-from fe.solvers.dense import tall_subtract
+from fe.solvers.dense import tall_gram, tall_subtract
 from wheelflex.errors import SolverError
 
 from .basis import ReducedBasis, orthogonalise
@@ -138,8 +138,13 @@ class InertiaRelief:
         return f"{self.factor.name} (3-2-1 support)"
 
     def balance(self, F: np.ndarray) -> np.ndarray:
-        """The load minus the rigid-body inertia forces it causes."""
-        return F - self._MR @ (self.R.T @ F)
+        """The load minus the rigid-body inertia forces it causes (a new array). By row chunks on
+        both threads: as two plain products and a difference it took 2.1 s of a 958 k-DOF
+        reduction's free-free search (240 columns)."""
+        F = np.asarray(F, dtype=float)
+        out = F.copy() if F.ndim == 2 else F.reshape(-1, 1).copy()
+        tall_subtract(out, self._MR, tall_gram(self.R, out))
+        return out if F.ndim == 2 else out[:, 0]
 
     def solve(self, F, chunk: int | None = None, out: np.ndarray | None = None) -> np.ndarray:
         """Elastic static response (n, k) or (n,) to loads F (N), rigid part removed (m).
@@ -167,7 +172,7 @@ class InertiaRelief:
 
     def _project(self, u: np.ndarray) -> np.ndarray:
         """u - R R^T M u, in place on u; R^T M u = (M R)^T u needs no product with M."""
-        tall_subtract(u, self.R, self._MR.T @ u)
+        tall_subtract(u, self.R, tall_gram(self._MR, u))
         return u
 
     def close(self) -> None:

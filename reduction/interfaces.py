@@ -32,7 +32,7 @@ from fe.mass_properties import rigid_body_modes
 from fe.mesh import Mesh
 from fe.rotating import skew
 from fe.solvers.ordering import locality_order, permute_symmetric
-from fe.solvers.products import NodeBlockMass, with_fast_product
+from fe.solvers.products import CoupledProduct, block_product, with_fast_product, with_kept_product
 from fe.solvers.sparse_kernels import linear_combination
 from wheelflex.errors import InputError
 
@@ -342,11 +342,14 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
                 vals += [to_master[j], to_others[j]]
     T = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(3 * n_nodes, next_master))
-    return CoupledModel(T, _congruent(K, T, free), _congruent(M, T, free, nodes.size), interface_dofs,
-                        tuple(interfaces), free)
+    # (the stiffness's block-form product is made at its first use and kept: the reduction
+    # multiplies the coupled K by tall blocks in several steps, after the free-free search,
+    # which multiplies by M only; M keeps its couplings apart for its products)
+    return CoupledModel(T, with_kept_product(_congruent(K, T, free)), _congruent(M, T, free, low_rank_product=True),
+                        interface_dofs, tuple(interfaces), free)
 
 
-def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray, node_blocks: int | None = None) -> sp.csr_matrix:
+def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray, low_rank_product: bool = False) -> sp.csr_matrix:
     """T^T A T for a symmetric A and a T whose rows at the DOFs ``free`` are unit vectors onto the
     first len(free) coupled DOFs, in order, and whose other rows E, those of the eliminated DOFs
     (d), hold the interface couplings: A_ff, widened, plus E^T A_df, its transpose A_fd E, and
@@ -355,9 +358,10 @@ def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray, node_blocks: 
     958 k-DOF wheelset, where scipy's row and then column selections made a copy of nearly all of
     A between them) and the sum by one merge.
 
-    ``node_blocks``: the first 3 node_blocks coupled DOFs are whole nodes (x, y, z each). Where A
-    acts alike on x, y and z there (a mass M_s (x) I3), the result carries the faster product of
-    :class:`fe.solvers.products.NodeBlockMass` for :func:`fe.solvers.products.block_product`."""
+    ``low_rank_product``: the result carries, for :func:`fe.solvers.products.block_product`, the
+    product of :class:`fe.solvers.products.CoupledProduct`, which keeps A_ff and the couplings
+    apart (A_ff stays in memory beside the sum: 0.3 GB for a wheelset's M at 958 k DOF). A
+    32-column product of that M took 0.17 s against 0.33 s in one CSR matrix."""
     A = sp.csr_matrix(A)
     n = T.shape[1]
     is_eliminated = np.ones(A.shape[0], dtype=bool)
@@ -379,37 +383,11 @@ def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray, node_blocks: 
     inner = E.T @ dependent @ E  # (n, n)
     couplings = (widened(lower.T) + widened(lower) + widened(inner)).tocsr()
     coupled = linear_combination(square, couplings, 1.0) if eliminated.size else square
-    if node_blocks is None:
+    if not low_rank_product or not eliminated.size:
         return coupled
-    node_part = _node_scalar(square, node_blocks)
-    if node_part is None:
-        return coupled
-    scalar, rest = node_part
     B = sp.csr_matrix((coupling.data, coupling.indices, coupling.indptr), shape=(eliminated.size, n))
-    return with_fast_product(coupled, functools.partial(NodeBlockMass, scalar, rest, E, B, dependent.toarray()))
+    return with_fast_product(coupled, functools.partial(_coupled_product, square, E, B, dependent.toarray()))
 
 
-def _node_scalar(S: sp.csr_matrix, k: int) -> tuple[sp.csr_matrix, sp.csr_matrix] | None:
-    """(M_s, R) with S = embed(M_s (x) I3) + R, M_s (k, k) over the first k node blocks and R the
-    entries of S outside them; None where S's node blocks are not of that form."""
-    S = sp.csr_matrix(S)
-    rows = np.repeat(np.arange(S.shape[0]), np.diff(S.indptr))
-    cols = S.indices
-    inside = (rows < 3 * k) & (cols < 3 * k)
-    outside = ~inside
-    counts = np.bincount(rows[outside], minlength=S.shape[0])
-    rest = sp.csr_matrix((S.data[outside], cols[outside], np.concatenate([[0], np.cumsum(counts)])), shape=S.shape)
-    xx = inside & (rows % 3 == 0) & (cols % 3 == 0)
-    # (S's rows are sorted, so the x-x entries come in CSR order: no sort)
-    scalar_ptr = np.concatenate([[0], np.cumsum(np.bincount(rows[xx] // 3, minlength=k))])
-    scalar = sp.csr_matrix((S.data[xx], cols[xx] // 3, scalar_ptr), shape=(k, k))
-    if 3 * scalar.nnz != int(inside.sum()):
-        return None  # entries between different directions, or missing ones: not M_s (x) I3
-    # the y-y and z-z entries equal the x-x ones: one probe of both forms on the node blocks
-    probe = np.zeros((S.shape[0], 2))
-    probe[:3 * k] = np.random.default_rng(0).standard_normal((3 * k, 2))
-    direct = (S @ probe - rest @ probe)[:3 * k]
-    blocked = (scalar @ probe[:3 * k].reshape(k, 6)).reshape(3 * k, 2)
-    if not np.abs(direct - blocked).max() <= 1e-13 * max(np.abs(direct).max(), np.finfo(float).tiny):
-        return None
-    return scalar, rest
+def _coupled_product(S: sp.csr_matrix, E: sp.csr_matrix, B: sp.csr_matrix, D: np.ndarray, dtype: type) -> CoupledProduct:
+    return CoupledProduct(block_product(S, dtype), E, B, D, dtype)

@@ -10,6 +10,7 @@ nodes and for all vectors at once.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from fe.assembly import Materials, element_materials
 from fe.geometry import element_geometry
@@ -115,8 +116,12 @@ def stress_modes(
             nodal = corner
         pos = position[mesh.cells[el]]  # (e, n)
         hit = pos >= 0
-        np.add.at(total, pos[hit], nodal[hit])
-        np.add.at(count, pos[hit], 1.0)
+        # the sum over the elements around each node as a sparse product (np.add.at, its
+        # unbuffered scatter, took a quarter of the step at 958 k DOF, 132 vectors)
+        rows = pos[hit]
+        gather = sp.csr_matrix((np.ones(rows.size), (rows, np.arange(rows.size))), shape=(nodes.size, rows.size))
+        total += (gather @ nodal[hit].reshape(rows.size, -1)).reshape(total.shape)
+        count += np.bincount(rows, minlength=nodes.size)
     if np.any(count == 0):
         raise InputError("a stress node has no element of the chosen blocks around it", mesh.source, "stress nodes")
     return total / count[:, None, None]

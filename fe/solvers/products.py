@@ -18,6 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .dense import tall_gram
+from .sparse_kernels import all_blocks
 
 _SPARSE_OPERATION_NON_TRANSPOSE = 10
 _SPARSE_MATRIX_TYPE_GENERAL = 20
@@ -40,6 +41,7 @@ def _mkl_sparse():
         lib = ctypes.CDLL(path)
         calls = [(lib.mkl_sparse_d_create_csr, lib.mkl_sparse_d_mm, ctypes.c_double),
                  (lib.mkl_sparse_s_create_csr, lib.mkl_sparse_s_mm, ctypes.c_float)]
+        block_creates = [lib.mkl_sparse_d_create_bsr, lib.mkl_sparse_s_create_bsr]
         destroy = lib.mkl_sparse_destroy
     except (ImportError, OSError, AttributeError):
         return None
@@ -47,8 +49,22 @@ def _mkl_sparse():
     for create, mm, real in calls:
         create.argtypes = [ctypes.POINTER(vp), i32, i32, i32, vp, vp, vp, vp]
         mm.argtypes = [i32, real, vp, _MatrixDescr, i32, vp, i32, i32, real, vp, i32]
+    for create in block_creates:
+        create.argtypes = [ctypes.POINTER(vp), i32, i32, i32, i32, i32, vp, vp, vp, vp]
     destroy.argtypes = [vp]
     return lib
+
+
+#: DOFs per node block of the block (BSR) form of a product
+NODE_BLOCK = 3
+#: a matrix of whole 3 x 3 node blocks (an elastic stiffness) is held by MKL in the block form,
+#: where asked, if its blocks store at most this many entries per entry: a coupled wheelset K X
+#: of 32 columns took 0.64-0.73 s against 1.12-1.42 s in CSR (958 k DOF, 96 M entries,
+#: alternated in one process), for a copy of the values in block order (0.8 GB there) made in
+#: 0.8-1.7 s. A mass M_s (x) I3 fills its blocks to a third and stays in CSR. (Not the default:
+#: in the eigen refinement at 1.1 M DOF, two products of 70 columns, the block form saved 0.7 s
+#: of 21 s and raised the solve's peak from 10.9 to 11.6 GiB)
+BLOCK_FILL_LIMIT = 1.005
 
 
 class MklProduct:
@@ -57,9 +73,11 @@ class MklProduct:
     ``dtype`` float64 (the default) or float32: the precision of the stored values, of the
     product and of its result (a float32 copy of a float64 matrix's values is made; single
     precision serves searches that are refined afterwards, at half the memory traffic).
+    ``blocks``: a BSR matrix of square blocks (:func:`fe.solvers.sparse_kernels.all_blocks`) to
+    hold in MKL's block form instead of A's CSR (the same matrix).
     """
 
-    def __init__(self, A: sp.spmatrix, dtype: type = np.float64) -> None:
+    def __init__(self, A: sp.spmatrix, dtype: type = np.float64, blocks: sp.bsr_matrix | None = None) -> None:
         self._lib = _mkl_sparse()
         if self._lib is None:
             raise RuntimeError("MKL sparse BLAS is not available")
@@ -69,6 +87,24 @@ class MklProduct:
         single = self.dtype == np.float32
         self._create = self._lib.mkl_sparse_s_create_csr if single else self._lib.mkl_sparse_d_create_csr
         self._mm = self._lib.mkl_sparse_s_mm if single else self._lib.mkl_sparse_d_mm
+        self._handle = ctypes.c_void_p()
+        if blocks is not None:
+            self.shape = blocks.shape
+            size = blocks.blocksize[0]
+            self._indptr = blocks.indptr.astype(np.int32, copy=False)
+            self._indices = blocks.indices.astype(np.int32, copy=False)
+            self._data = np.ascontiguousarray(blocks.data, dtype=self.dtype)
+            self._matrix = blocks
+            create = self._lib.mkl_sparse_s_create_bsr if single else self._lib.mkl_sparse_d_create_bsr
+            status = create(
+                ctypes.byref(self._handle), 0, _SPARSE_LAYOUT_ROW_MAJOR, self.shape[0] // size, self.shape[1] // size,
+                size, self._indptr.ctypes.data, self._indptr.ctypes.data + self._indptr.itemsize,
+                self._indices.ctypes.data, self._data.ctypes.data,
+            )
+            if status != 0:
+                raise RuntimeError(f"mkl_sparse_?_create_bsr failed with status {status}")
+            self._descr = _MatrixDescr(_SPARSE_MATRIX_TYPE_GENERAL, 0, 0)
+            return
         A = sp.csr_matrix(A)
         if A.dtype != np.float64:
             A = A.astype(np.float64)
@@ -80,7 +116,6 @@ class MklProduct:
         self._indices = A.indices.astype(np.int32, copy=False)
         self._data = np.ascontiguousarray(A.data, dtype=self.dtype)
         self._matrix = A  # keeps the arrays MKL points to alive
-        self._handle = ctypes.c_void_p()
         status = self._create(
             ctypes.byref(self._handle), 0, A.shape[0], A.shape[1], self._indptr.ctypes.data,
             self._indptr.ctypes.data + self._indptr.itemsize, self._indices.ctypes.data, self._data.ctypes.data,
@@ -112,26 +147,23 @@ class MklProduct:
             self._handle = None
 
 
-class NodeBlockMass:
-    """``A @ X`` for a mass matrix A = embed(M_s (x) I3) + R + E^T B + B^T E + E^T D E.
+class CoupledProduct:
+    """``A @ X`` for a coupled matrix A = S + E^T B + B^T E + E^T D E, held as its parts.
 
-    M_s (k, k) is a scalar (node) mass acting alike on x, y, z of the first k node blocks (3 k
-    DOFs, node-interleaved); R holds the few entries beyond that block (DOFs of nodes that kept
-    only some of their three); E, B (e, n) and D (e, e) are the low-rank couplings that
-    eliminating e dependent DOFs adds (:func:`reduction.interfaces.couple`). Why: a coupled
-    wheelset mass held as one CSR matrix stores those couplings densely, 23.5 M of its 47.5 M
-    entries for two RBE3 journals at 958 k DOF, and its M_s (x) I3 part nine entries per node
-    pair where M_s has one; this form multiplies by a ninth of the entries and a few tall-skinny
-    products, with the result of the CSR matrix's product to rounding.
+    S (n, n) is the part on the independent DOFs (of the full model's pattern); E, B (e, n) and
+    D (e, e) are the couplings that eliminating e dependent DOFs adds
+    (:func:`reduction.interfaces.couple`: E the eliminated rows of T, B = A_df, D = A_dd). Why:
+    as one CSR matrix the couplings are stored densely, each RBE3 coupling all its slave DOFs
+    with each other: 23.5 M of the 47.5 M entries of a wheelset's coupled M with two RBE3
+    journals at 958 k DOF, 23.5 M of its K's 96 M; here they cost a few products with e
+    columns. ``S`` is any operator with ``@`` (an :class:`MklProduct`, in block form for a
+    stiffness). The result is the CSR matrix's product to rounding.
     """
 
-    def __init__(self, scalar: sp.csr_matrix, rest: sp.csr_matrix, E: sp.csr_matrix, B: sp.csr_matrix,
-                 D: np.ndarray, dtype: type = np.float64) -> None:
+    def __init__(self, S, E: sp.csr_matrix, B: sp.csr_matrix, D: np.ndarray, dtype: type = np.float64) -> None:
         self.dtype = np.dtype(dtype)
-        self.n_blocks = scalar.shape[0]
-        self.shape = rest.shape
-        self._scalar = block_product(scalar, dtype)
-        self._rest_rows, self._rest = _nonzero_rows(rest, dtype)
+        self.shape = S.shape
+        self._S = S
         self._E = sp.csr_matrix(E, dtype=dtype)
         self._B = sp.csr_matrix(B, dtype=dtype)
         self._D = np.asarray(D, dtype=dtype)
@@ -142,15 +174,9 @@ class NodeBlockMass:
         X = np.asarray(X, dtype=self.dtype)
         vector = X.ndim == 1
         X = np.ascontiguousarray(X.reshape(X.shape[0], -1))
-        b, k = X.shape[1], 3 * self.n_blocks
-        Y = np.empty((self.shape[0], b), dtype=self.dtype)
-        # the node blocks: row a of X[:k] reshaped holds x, y, z of node a, each b wide
-        Y[:k] = (self._scalar @ X[:k].reshape(self.n_blocks, 3 * b)).reshape(k, b)
-        Y[k:] = 0.0
-        if self._rest_rows.size:
-            Y[self._rest_rows] += self._rest @ X
-        EX = self._E @ X
-        if self._Et_rows.size:
+        Y = self._S @ X
+        EX = self._E @ X  # (e, b): the eliminated DOFs' motions
+        if self._Et_rows.size:  # (only the rows the couplings reach are touched)
             Y[self._Et_rows] += self._Et @ (self._B @ X + self._D @ EX)
         if self._Bt_rows.size:
             Y[self._Bt_rows] += self._Bt @ EX
@@ -175,26 +201,35 @@ def with_fast_product(A: sp.spmatrix, product: Callable[[type], object]) -> sp.c
     return out
 
 
+def with_kept_product(A: sp.spmatrix) -> sp.csr_matrix:
+    """A (sharing its arrays) whose :func:`block_product`, in block form where A is made of node
+    blocks, is made once and kept for A's lifetime: for a stiffness multiplied many times (the
+    block form costs 0.8-1.7 s and 0.8 GB to build for a coupled wheelset K at 958 k DOF)."""
+    plain = sp.csr_matrix(A)
+    return with_fast_product(plain, lambda dtype: block_product(plain, dtype, node_blocks=True))
+
+
 class _WithFastProduct(sp.csr_matrix):
     # (scipy makes the results of operations on it with its class, without the product: they
     # are plain matrices to block_product again)
     fast_product = None
 
 
-def block_product(A, dtype: type = np.float64):
+def block_product(A, dtype: type = np.float64, node_blocks: bool = False):
     """A sparse ``A`` wrapped for fast ``A @ X``: MKL when it loads, else the scipy CSR matrix
     itself; a matrix made by :func:`with_fast_product` as its own product; anything else (an
     :class:`MklProduct`, an operator with ``@``) as it is.
 
     ``dtype`` float32 gives a single-precision product (values, product and result), float32 X
-    assumed; without MKL a float32 CSR copy does the same."""
+    assumed; without MKL a float32 CSR copy does the same. ``node_blocks``: MKL holds a matrix
+    of whole 3 x 3 blocks in block form (see BLOCK_FILL_LIMIT)."""
     if getattr(A, "fast_product", None) is not None:
         return A.fast_product(dtype)
     if not sp.issparse(A):
         return A  # already wrapped, or an operator of its own
     if _mkl_sparse() is not None:
         try:
-            return MklProduct(A, dtype)
+            return MklProduct(A, dtype, all_blocks(A, NODE_BLOCK, BLOCK_FILL_LIMIT) if node_blocks else None)
         except RuntimeError:
             pass
     A = sp.csr_matrix(A)

@@ -112,10 +112,10 @@ def _next_block(idx, size, pos, end):
 
 
 @njit(cache=True, nogil=True)
-def _block_counts(ptr, idx, size, counts_all, counts_upper):
+def _block_counts(ptr, idx, size, start, stop, counts_all, counts_upper):
     pos = np.empty(size, dtype=np.int64)
     end = np.empty(size, dtype=np.int64)
-    for block_row in range(counts_all.size):
+    for block_row in range(start, stop):
         row0 = block_row * size
         for r in range(size):
             pos[r] = ptr[row0 + r]
@@ -138,10 +138,11 @@ def _block_counts(ptr, idx, size, counts_all, counts_upper):
 
 
 @njit(cache=True, nogil=True)
-def _upper_blocks(ptr, idx, val, size, block_ptr, block_idx, blocks):
+def _gather_blocks(ptr, idx, val, size, upper, start, stop, block_ptr, block_idx, blocks):
+    """The blocks of block rows start to stop (those on or right of the diagonal only, where ``upper``)."""
     pos = np.empty(size, dtype=np.int64)
     end = np.empty(size, dtype=np.int64)
-    for block_row in range(block_ptr.size - 1):
+    for block_row in range(start, stop):
         row0 = block_row * size
         for r in range(size):
             pos[r] = ptr[row0 + r]
@@ -151,26 +152,40 @@ def _upper_blocks(ptr, idx, val, size, block_ptr, block_idx, blocks):
             col = _next_block(idx, size, pos, end)
             if col < 0:
                 break
-            upper = col >= block_row
-            if upper:
+            kept = col >= block_row or not upper
+            if kept:
                 block_idx[k] = col
                 blocks[k, :, :] = 0.0
             first, bound = col * size, (col + 1) * size
             for r in range(size):
                 while pos[r] < end[r] and idx[pos[r]] < bound:
-                    if upper:
+                    if kept:
                         blocks[k, r, idx[pos[r]] - first] = val[pos[r]]
                     pos[r] += 1
-            if upper:
+            if kept:
                 k += 1
+
+
+#: block rows per task of the block gathering (the rows are shared among the dense module's threads)
+BLOCK_ROWS = 16384
 
 
 def upper_blocks(A: sp.spmatrix, size: int, fill_limit: float) -> sp.bsr_matrix | None:
     """The upper block triangle of A (diagonal blocks whole) in ``size`` x ``size`` blocks, or None
     where the blocks of the whole matrix would store more than ``fill_limit`` times A's entries
     (or A's order is not a multiple of ``size``)."""
+    return _blocks(A, size, fill_limit, upper=True)
+
+
+def all_blocks(A: sp.spmatrix, size: int, fill_limit: float) -> sp.bsr_matrix | None:
+    """A in ``size`` x ``size`` blocks (BSR), or None where they would store more than
+    ``fill_limit`` times A's entries (or A's order is not a multiple of ``size``)."""
+    return _blocks(A, size, fill_limit, upper=False)
+
+
+def _blocks(A: sp.spmatrix, size: int, fill_limit: float, upper: bool) -> sp.bsr_matrix | None:
     n = A.shape[0]
-    if n % size or n < size:
+    if n % size or n < size or A.shape[1] != n:
         return None
     A = _sorted_csr(A)
     if A.nnz == 0:
@@ -178,14 +193,16 @@ def upper_blocks(A: sp.spmatrix, size: int, fill_limit: float) -> sp.bsr_matrix 
     n_block_rows = n // size
     counts_all = np.empty(n_block_rows, dtype=np.int64)
     counts_upper = np.empty(n_block_rows, dtype=np.int64)
-    _block_counts(A.indptr, A.indices, size, counts_all, counts_upper)
+    over_chunks(n_block_rows, lambda a, b: _block_counts(A.indptr, A.indices, size, a, b, counts_all, counts_upper),
+                BLOCK_ROWS)
     if int(counts_all.sum()) * size * size > fill_limit * A.nnz:
         return None
     block_ptr = np.zeros(n_block_rows + 1, dtype=np.int64)
-    np.cumsum(counts_upper, out=block_ptr[1:])
+    np.cumsum(counts_upper if upper else counts_all, out=block_ptr[1:])
     block_idx = np.empty(block_ptr[-1], dtype=np.int32)
     blocks = np.empty((block_ptr[-1], size, size), dtype=np.float64)
-    _upper_blocks(A.indptr, A.indices, A.data, size, block_ptr, block_idx, blocks)
+    over_chunks(n_block_rows, lambda a, b: _gather_blocks(A.indptr, A.indices, A.data, size, upper, a, b, block_ptr,
+                                                          block_idx, blocks), BLOCK_ROWS)
     if block_ptr[-1] < 2**31:
         block_ptr = block_ptr.astype(np.int32)
     out = sp.bsr_matrix((blocks, block_idx, block_ptr), shape=A.shape, blocksize=(size, size))

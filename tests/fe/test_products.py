@@ -42,3 +42,31 @@ def test_single_precision_product_is_float32_and_close(use_mkl, monkeypatch):
     assert np.abs(Y - exact).max() < 1e-5 * np.abs(exact).max()
     assert np.abs(Y - exact).max() > 0  # it really is a single-precision product
     assert A.dtype == np.float64  # the caller's matrix is left as it was
+
+
+@needs_mkl
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_a_matrix_of_node_blocks_is_multiplied_in_block_form(dtype):
+    """A matrix of whole 3 x 3 blocks (a stiffness) goes to MKL in BSR form where asked, with
+    scipy's product to rounding; a matrix whose blocks would be mostly zeros (a mass M_s (x) I3)
+    stays in CSR; a kept product is made once, in block form."""
+    from fe.solvers.products import with_kept_product
+
+    rng = np.random.default_rng(7)
+    pattern = _matrix(400, 8)
+    blocks = sp.kron(pattern, np.ones((3, 3))).tocsr()
+    A = sp.csr_matrix((rng.standard_normal(blocks.nnz), blocks.indices, blocks.indptr), shape=blocks.shape)
+    A = (A + A.T).tocsr()
+    X = rng.standard_normal((A.shape[0], 9))
+    product = block_product(A, dtype, node_blocks=True)
+    assert product._matrix.format == "bsr" and block_product(A, dtype)._matrix.format == "csr"
+    exact = A @ X
+    tolerance = 1e-13 if dtype == np.float64 else 1e-5
+    assert np.abs(product @ X.astype(dtype) - exact).max() <= tolerance * np.abs(exact).max()
+    assert np.abs(product @ X[:, 0].astype(dtype) - exact[:, 0]).max() <= tolerance * np.abs(exact).max()
+    mass = sp.kron(pattern, sp.identity(3)).tocsr()
+    assert block_product(mass, dtype, node_blocks=True)._matrix.format == "csr"
+    kept = with_kept_product(A)
+    assert block_product(kept, dtype) is block_product(kept, dtype)
+    assert block_product(kept, dtype)._matrix.format == "bsr"
+    assert np.abs(block_product(kept, dtype) @ X.astype(dtype) - exact).max() <= tolerance * np.abs(exact).max()

@@ -150,24 +150,20 @@ def test_coupled_matrices_are_the_congruent_products(cylinder_model):
         product = (T.T @ sp.csr_matrix(full) @ T).tocsr()
         assert coupled.shape == product.shape
         assert abs(coupled - product).max() <= 1e-14 * abs(product).max()
-    # the mass's faster product (node-block scalar mass plus the couplings' low-rank terms) gives
-    # the CSR matrix's products; the stiffness, not M_s (x) I3, keeps the plain one; and so does a
-    # mass whose y-y entries differ from its x-x ones
-    from fe.solvers.products import MklProduct, NodeBlockMass, block_product
+    # the mass's faster product (A_ff plus the couplings' low-rank terms) and the stiffness's kept
+    # one give the CSR matrices' products
+    from fe.solvers.products import CoupledProduct, block_product
 
     X = np.random.default_rng(3).standard_normal((model.M.shape[0], 5))
     fast = block_product(model.M)
-    assert isinstance(fast, NodeBlockMass) and not isinstance(block_product(model.K), NodeBlockMass)
+    assert isinstance(fast, CoupledProduct) and block_product(model.K) is block_product(model.K)
+    exact_k = sp.csr_matrix(model.K) @ X
+    assert np.abs(block_product(model.K) @ X - exact_k).max() <= 1e-14 * np.abs(exact_k).max()
     exact = sp.csr_matrix(model.M) @ X
     assert np.abs(fast @ X - exact).max() <= 1e-14 * np.abs(exact).max()
     assert np.abs(fast @ X[:, 0] - exact[:, 0]).max() <= 1e-14 * np.abs(exact).max()
     single = block_product(model.M, np.float32) @ X.astype(np.float32)
     assert single.dtype == np.float32 and np.abs(single - exact).max() <= 1e-6 * np.abs(exact).max()
-    skewed = sp.csr_matrix(cylinder_model.M, copy=True)
-    y = 3 * int(np.setdiff1d(mesh.node_groups["mantle"], ends)[20]) + 1
-    skewed[y, y] *= 1.001  # the y-y entry of a node that keeps its three DOFs
-    other = couple(cylinder_model.K, skewed, mesh.nodes, interfaces).M
-    assert not isinstance(block_product(other), NodeBlockMass)
 
 
 def test_interface_input_errors(cylinder_model):
