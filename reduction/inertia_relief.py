@@ -15,6 +15,7 @@ import scipy.sparse as sp
 
 from fe.solvers import factorize, free_modes
 from fe.solvers.dense import tall_gram, tall_subtract
+from fe.solvers.products import block_product
 from wheelflex.errors import SolverError
 
 from .basis import ReducedBasis, orthogonalise
@@ -123,7 +124,7 @@ class InertiaRelief:
         self.block = block
         self.M = M
         self.R = np.asarray(rigid_modes)
-        self._MR = np.asarray(M @ self.R)
+        self._MR = np.asarray(block_product(M) @ self.R)
         self.support = np.asarray(support, dtype=np.int64)
         try:
             self.factor = factorize(held_on(K, self.support), spd=True, solver=solver, fill_order=fill_order)

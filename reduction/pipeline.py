@@ -21,6 +21,7 @@ from fe.progress import step
 from fe.solvers import free_modes
 from fe.solvers.linear import default_solver
 from fe.solvers.ordering import node_nested_dissection
+from fe.solvers.products import block_product
 from fe.solvers.eigen import STURM_GUARD, check_sturm_count, eigenvalues_below
 from wheelflex.errors import InputError
 from wheelflex.threads import reproducible_dense_algebra
@@ -288,7 +289,7 @@ def reduce_model(
         assembled_stiffness = fem.K if options.full_field else None
         del fem  # the last reference if it was handed over: its K (and a kept M) are freed here
         R = model.rigid_modes(mesh.nodes, props.centre_of_mass)
-        R = R @ np.linalg.inv(np.linalg.cholesky(R.T @ (model.M @ R)).T)  # M-orthonormal
+        R = R @ np.linalg.inv(np.linalg.cholesky(R.T @ (block_product(model.M) @ R)).T)  # M-orthonormal
         n_interface = model.all_interface_dofs.size
         if n_interface >= model.K.shape[0] // 2:
             raise InputError(f"{n_interface} interface DOFs for a model of {model.K.shape[0]}", "--interface")

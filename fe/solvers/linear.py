@@ -48,6 +48,7 @@ import scipy.sparse.linalg as spla
 from wheelflex.errors import SolverError
 
 from .ordering import node_nested_dissection
+from .products import block_product
 from .sparse_kernels import upper_blocks
 
 
@@ -159,7 +160,7 @@ def check_definite(factor: "Factorization", A: sp.spmatrix) -> float:
     block solve: about 3 s at 1.1 M DOF in double precision (the solve 2 s of it), next to the
     factorisation's 70 s."""
     Y = np.random.default_rng(PROBE_SEED).standard_normal((A.shape[0], PROBE_COLUMNS))
-    X = factor.solve(A @ Y)
+    X = factor.solve(block_product(A) @ Y)  # (MKL's threaded product: scipy's took 1 s at 958 k DOF)
     X -= Y  # (the solve's own array: the errors in place, no temporary formed twice)
     error = float(np.max(np.sqrt(np.einsum("ij,ij->j", X, X) / np.einsum("ij,ij->j", Y, Y))))
     if not error <= SINGULAR_ERROR:  # (NaN included)
