@@ -361,7 +361,8 @@ def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray, low_rank_prod
     ``low_rank_product``: the result carries, for :func:`fe.solvers.products.block_product`, the
     product of :class:`fe.solvers.products.CoupledProduct`, which keeps A_ff and the couplings
     apart (A_ff stays in memory beside the sum: 0.3 GB for a wheelset's M at 958 k DOF). A
-    32-column product of that M took 0.17 s against 0.33 s in one CSR matrix."""
+    32-column product of that M took 0.22-0.30 s against 0.48-0.65 s as one CSR matrix
+    (alternated in one process)."""
     A = sp.csr_matrix(A)
     n = T.shape[1]
     is_eliminated = np.ones(A.shape[0], dtype=bool)
@@ -375,6 +376,8 @@ def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray, low_rank_prod
         return sp.csr_matrix((B.data, B.indices, indptr), shape=(n, n))
 
     square = widened(permute_symmetric(A, free))
+    if not eliminated.size:
+        return square
     E = T[eliminated]
     rows_eliminated = A[eliminated]
     coupling = rows_eliminated[:, free]  # A_df
@@ -382,8 +385,8 @@ def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray, low_rank_prod
     dependent = rows_eliminated[:, eliminated]  # A_dd
     inner = E.T @ dependent @ E  # (n, n)
     couplings = (widened(lower.T) + widened(lower) + widened(inner)).tocsr()
-    coupled = linear_combination(square, couplings, 1.0) if eliminated.size else square
-    if not low_rank_product or not eliminated.size:
+    coupled = linear_combination(square, couplings, 1.0)
+    if not low_rank_product:
         return coupled
     B = sp.csr_matrix((coupling.data, coupling.indices, coupling.indptr), shape=(eliminated.size, n))
     return with_fast_product(coupled, functools.partial(_coupled_product, square, E, B, dependent.toarray()))

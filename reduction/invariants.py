@@ -88,8 +88,8 @@ def mass_invariants(
                 break
             UB = UA if b == a else (T @ elastic[:, b:b + chunk]).reshape(n_nodes, 3, -1)
             cb, ca = UB.shape[2], WA.shape[2]
-            # rows (p, i), columns (r, j); by row chunks on both threads (one BLAS call on one thread
-            # took 2 s of the 4.5 s at 958 k DOF, 126 vectors: 90 GFLOP)
+            # rows (p, i), columns (r, j); by row chunks on both threads (90 GFLOP at 958 k DOF, 126
+            # vectors: the step took 4.3 s with one BLAS call on one thread, 3.2-3.5 s so)
             gram = tall_gram(UB.reshape(n_nodes, 3 * cb), WA.reshape(n_nodes, 3 * ca))
             block = gram.reshape(3, cb, 3, ca).transpose(1, 3, 0, 2)  # P[b-block, a-block] as (i, j, p, r)
             P[b:b + chunk, a:a + chunk] = block
