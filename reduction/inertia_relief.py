@@ -144,8 +144,11 @@ class InertiaRelief:
         reduction's free-free search (240 columns)."""
         F = np.asarray(F, dtype=float)
         out = F.copy() if F.ndim == 2 else F.reshape(-1, 1).copy()
-        tall_subtract(out, self._MR, tall_gram(self.R, out))
+        self._balance_in_place(out)
         return out if F.ndim == 2 else out[:, 0]
+
+    def _balance_in_place(self, F: np.ndarray) -> None:
+        tall_subtract(F, self._MR, tall_gram(self.R, F))
 
     def solve(self, F, chunk: int | None = None, out: np.ndarray | None = None) -> np.ndarray:
         """Elastic static response (n, k) or (n,) to loads F (N), rigid part removed (m).
@@ -163,9 +166,9 @@ class InertiaRelief:
         return U
 
     def _solve_block(self, F) -> np.ndarray:
-        F = F.toarray() if sp.issparse(F) else np.asarray(F, dtype=float)
-        F_bal = self.balance(F)
-        del F
+        # (one new array for the balanced load: a sparse block's dense form, or a copy of a dense one)
+        F_bal = F.toarray() if sp.issparse(F) else np.array(F, dtype=float)
+        self._balance_in_place(F_bal)
         F_bal[self.support] = 0.0  # the support rows of the held matrix are the identity: u = 0 there
         u = self.factor.solve(F_bal)
         del F_bal

@@ -130,7 +130,8 @@ def m_orthonormalise(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """X = Q R with Q^T M Q = I, stably, given M X.
 
-    A well-conditioned block, the usual case, is done by :func:`cholesky_qr2`. Otherwise a Householder QR with an SVD of its small triangle,
+    A well-conditioned block, the usual case, is done by :func:`cholesky_qr2`. Otherwise a
+    Householder QR with an SVD of its small triangle,
     X = U S V^T, gives an orthonormal, well-conditioned factor and reveals the rank (singular
     values below ``rank_tol * reference`` are dropped: those directions are already in the
     space); only then is the Gram matrix in M formed, whose condition is that of M alone. A Gram

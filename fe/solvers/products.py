@@ -55,18 +55,6 @@ def _mkl_sparse():
     return lib
 
 
-#: DOFs per node block of the block (BSR) form of a product
-NODE_BLOCK = 3
-#: a matrix of whole 3 x 3 node blocks (an elastic stiffness) is held by MKL in the block form,
-#: where asked, if its blocks store at most this many entries per entry: a coupled wheelset K X
-#: of 32 columns took 0.64-0.73 s against 1.12-1.42 s in CSR (958 k DOF, 96 M entries,
-#: alternated in one process), for a copy of the values in block order (0.8 GB there) made in
-#: 0.8-1.7 s. A mass M_s (x) I3 fills its blocks to a third and stays in CSR. (Not the default:
-#: in the eigen refinement at 1.1 M DOF, two products of 70 columns, the block form saved 0.7 s
-#: of 21 s and raised the solve's peak from 10.9 to 11.6 GiB)
-BLOCK_FILL_LIMIT = 1.005
-
-
 class MklProduct:
     """A CSR matrix held by MKL; ``A @ X`` for X of shape (n,) or (n, b).
 
@@ -221,13 +209,22 @@ def block_product(A, dtype: type = np.float64, node_blocks: bool = False):
     :class:`MklProduct`, an operator with ``@``) as it is.
 
     ``dtype`` float32 gives a single-precision product (values, product and result), float32 X
-    assumed; without MKL a float32 CSR copy does the same. ``node_blocks``: MKL holds a matrix
-    of whole 3 x 3 blocks in block form (see BLOCK_FILL_LIMIT)."""
+    assumed; without MKL a float32 CSR copy does the same.
+
+    ``node_blocks``: MKL holds a matrix of whole 3 x 3 node blocks (an elastic stiffness; the
+    factor's test, :data:`fe.solvers.linear.BLOCK_FILL_LIMIT`) in block form: a coupled wheelset
+    K X of 32 columns took 0.64-0.73 s against 1.12-1.42 s in CSR (958 k DOF, 96 M entries,
+    alternated in one process), for a copy of the values in block order (0.8 GB there) made in
+    0.8-1.7 s. A mass M_s (x) I3 fills its blocks to a third and stays in CSR. Not the default:
+    in the eigen refinement at 1.1 M DOF, two products of 70 columns, the block form saved 0.7 s
+    of 21 s and raised the solve's peak from 10.9 to 11.6 GiB."""
     if getattr(A, "fast_product", None) is not None:
         return A.fast_product(dtype)
     if not sp.issparse(A):
         return A  # already wrapped, or an operator of its own
     if _mkl_sparse() is not None:
+        from .linear import BLOCK_FILL_LIMIT, NODE_BLOCK  # (that module uses this one)
+
         try:
             return MklProduct(A, dtype, all_blocks(A, NODE_BLOCK, BLOCK_FILL_LIMIT) if node_blocks else None)
         except RuntimeError:
