@@ -8,23 +8,26 @@ Linearised about that steady rolling (seed 002 eq. 3 for the elastic part), the 
 constant coefficients and the only non-linear, turning terms are the point forces, which
 :mod:`mbs.rolling_kernels` solves for alone.
 
-Coordinates x = (r, φ, q, z): the frame origin r (3, m, inertial, as in the full model), small
-inertial rotations φ (3, rad) added to the spin angle ψ = ψ₀ + Ω t about y, the elastic
-coordinates q (body frame) and the track coordinates z. Terms kept, all taken from the same body
-file and kernel as the full model:
+Coordinates x = (r, φ, q, z): the position r (3, m, inertial) of the reference point on the axle
+level with the centre of mass (so that neither the mass nor gravity couple r and the rotation),
+small rotations φ (3, rad) of the turning frame, the spin angle ψ = ψ₀ + Ω t + φ_y about y, the
+elastic coordinates q (body frame) and the track coordinates z. Roll and yaw are taken in the
+turning frame, as q is (the inertial small rotation is A(ψ) φ): the Coriolis couplings of the
+elastic velocities with the body's angular velocity are then constant, and only the point forces
+turn. Terms kept, all taken from the same body file and kernel as the full model:
 
 - elastic: Me q̈ + (D + 2Ω Gy) q̇ + (K + Ω²(Kσ − softening)) q = Ω² L + Σ Φᵀ Aᵀ f, the matrices of
-  :func:`mbs.kernels.floating_frame_terms` at q = 0, ω = Ω e_y, with its Coriolis coupling of
-  the spin-rate perturbation φ̇_y and the elastic velocities;
-- rigid translation: m r̈ (+ the mass coupling of an axial centre-of-mass offset) = forces + the
-  unbalance force Ω² A c_radial of a centre of mass off the axle (turning with ψ);
-- rigid rotation: J φ̈ + Ip Ω (φ̇ × e_y) = moments, J = diag(Id, Ip, Id) with Id the mean of the
-  two transverse inertias (an axisymmetric wheelset; refused when they differ by over 1 %);
+  :func:`mbs.kernels.floating_frame_terms` at q = 0, ω = Ω e_y, with its Coriolis couplings of
+  the elastic velocities and the body's angular velocity ω_b = (φ̇x + Ω φz, Ω + φ̇y, φ̇z − Ω φx);
+- rigid translation: m r̈ = forces + the unbalance force Ω² A c_radial of a centre of mass off
+  the axle (turning with ψ);
+- rigid rotation: the inertial J φ̈ + Ip Ω (φ̇ × e_y) = moments in the turning frame,
+  J = diag(Id, Ip, Id) about the reference point with Id the mean of the two transverse inertias
+  (an axisymmetric wheelset; refused when they differ by over 1 %): with η = φx + i φz,
+  Id η̈ + i Ω (Ip − 2 Id) η̇ + Ω² (Ip − Id) η = the body-frame moment;
 - track masses, pads and ballast as in the full model; contacts (Hertz, defects, irregularity,
   creep with the convective velocity Ω e_y × A Φ q of the turning deformation) and the journal
-  springs through their rows;
-- the Coriolis couplings of the elastic velocities with the roll and yaw rates, which turn with
-  ψ between the body frame of q and the inertial frame of φ: four rows of the point-force solve.
+  springs through their rows.
 
 Dropped: terms of second order in (q, φ, φ̇) (the q-dependence of the inertia and of the
 couplings), the products of inertia, and the curvatures of the irregularity and the defects in
@@ -38,6 +41,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
+import scipy.sparse
 
 from wheelflex.errors import InputError, SolverError
 
@@ -46,7 +51,6 @@ from .floating_frame import State
 from .integrator import GeneralizedAlpha
 from .model import BodyTorque, Gravity, PointSpringDamper
 from .rolling_kernels import ROWS_PER_CONTACT, ROWS_PER_JOURNAL, advance, piece_rows, point_laws
-from .rotation import skew
 from .scenario import Scenario
 
 #: samples of a wheel's radius deviation over one revolution (cubic Hermite in between)
@@ -108,18 +112,25 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
     f = np.zeros(n)
     c_axial = np.array([0.0, body.first_moment[1], 0.0])
     c_radial = body.first_moment - c_axial
+    # r is the position of the reference point on the axle level with the centre of mass, so that
+    # neither the mass nor gravity couple r and φ
+    reference = c_axial / body.mass
     M[:3, :3] = body.mass * np.eye(3)
-    coupling = -skew(c_axial)
-    M[:3, 3:6] = coupling
-    M[3:6, :3] = coupling.T
     Ip = J0[1, 1]
-    M[3:6, 3:6] = np.diag([transverse, Ip, transverse])
-    C[3:6, 3:6] = Ip * omega * np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    Id = transverse - body.mass * reference[1] ** 2
+    M[3:6, 3:6] = np.diag([Id, Ip, Id])
+    # the rigid rotation in the turning frame, η = φx + i φz: Id η̈ + i Ω (Ip − 2 Id) η̇ + Ω² (Ip − Id) η
+    # = the body-frame moment (the inertial Id ξ̈ + i Ip Ω ξ̇ with ξ = e^{-iΩt} η)
+    C[3, 5], C[5, 3] = -(Ip - 2.0 * Id) * omega, (Ip - 2.0 * Id) * omega
+    K[3, 3] = K[5, 5] = (Ip - Id) * omega ** 2
     M[e, e] = body.modal_mass
     C[e, e] = terms.d_velocity[6:, 6:]
-    # the Coriolis couplings of the spin rate and the elastic velocities (constant: about the axle)
-    C[e, 4] = terms.d_velocity[6:, 4]
-    C[4, e] = terms.d_velocity[4, 6:]
+    # the Coriolis couplings of the elastic velocities with the body's angular velocity ω_b, which
+    # in the turning frame is constant: (φ̇x + Ω φz, Ω + φ̇y, φ̇z − Ω φx)
+    C[e, 3:6] = terms.d_velocity[6:, 3:6]
+    C[3:6, e] = terms.d_velocity[3:6, 6:]
+    K[e, 3] = -omega * terms.d_velocity[6:, 5]
+    K[e, 5] = omega * terms.d_velocity[6:, 3]
     K[e, e] = terms.d_elastic[6:]
     f[e] = -terms.forces[6:]  # the centrifugal load Ω² L
     M[6 + m:, 6 + m:] = np.diag(wm.model.other_masses)
@@ -127,9 +138,7 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
     contacts: list[WheelRailContact] = []
     for element in wm.model.elements:
         if isinstance(element, Gravity):
-            g = np.asarray(element.g, float)
-            f[:3] += body.mass * g
-            f[3:6] += np.cross(c_axial, g)
+            f[:3] += body.mass * np.asarray(element.g, float)  # no moment about the reference point
         elif isinstance(element, BodyTorque):  # body-fixed: constant in the body frame of q
             moment = float(element.torque(0.0)) * np.asarray(element.axis, float)
             f[3:6] += moment
@@ -191,32 +200,42 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
             creep[i] = (shear * unit.a * unit.b, *law.coefficients, law.friction, shear)
     # the pieces the rows are made of: unit vectors of r, φ and the track, then the body-frame
     # components of every ring node and journal shape (see rolling_kernels.piece_rows)
-    # the Coriolis couplings of the elastic velocities with the roll and yaw rates (body frame)
-    couplings = np.stack([terms.d_velocity[3, 6:], terms.d_velocity[5, 6:], terms.d_velocity[6:, 3],
-                          terms.d_velocity[6:, 5]])
-    elastic_pieces = np.concatenate([ring_shapes.reshape(-1, m), journal_shapes.reshape(-1, m), couplings])
+    elastic_pieces = np.concatenate([ring_shapes.reshape(-1, m), journal_shapes.reshape(-1, m)])
     rigid = 6 + nz
     vectors = np.zeros((n, rigid + elastic_pieces.shape[0]))
     vectors[np.arange(6), np.arange(6)] = 1.0
     vectors[6 + m + np.arange(nz), 6 + np.arange(nz)] = 1.0
     vectors[e, rigid:] = elastic_pieces.T
+    transform, solved_damping, solved_stiffness = _step_coordinates(S_inv, C, K, e)
+    inverse = np.linalg.inv(transform)
+
+    def to_step(vectors_):  # vectors (n, …) of the model's coordinates into the step's
+        out = np.array(vectors_, dtype=float, copy=True)
+        out[e] = inverse @ out[e]
+        return out
+
     solved_pieces = S_inv @ vectors
     data = dict(
         m=m,
-        # [S⁻¹C  S⁻¹K] stored in single precision (sums in double): the step's largest product reads
-        # half the bytes (13.1-13.4 against 14.5-14.9 µs a step, 126 modes). Rounding it is a fixed
-        # relative change of about 6e-8 in the linear model's damping and stiffness, four orders
-        # below generalized-α's own period error at the highest modes, (ωh)²/12 ≈ 3e-3 at 3 kHz and
-        # h = 10 µs (the flat impact's peak force moved by 1.6e-7 relative)
-        solved_force=S_inv @ f,
-        solved_response=np.ascontiguousarray(np.hstack([S_inv @ C, S_inv @ K]), dtype=np.float32),
-        unbalance=unbalance, unbalance_solved=np.ascontiguousarray(unbalance @ S_inv.T),
-        piece_vectors=vectors, piece_shapes=np.ascontiguousarray(elastic_pieces),
-        piece_solved=np.ascontiguousarray(solved_pieces.T), piece_gram=np.ascontiguousarray(vectors.T @ solved_pieces),
+        transform=transform, transform_inverse=inverse,
+        solved_force=to_step(S_inv @ f),
+        # T⁻¹S⁻¹C T stored in single precision (sums in double): the step's largest product reads
+        # half the bytes (13.1-13.4 against 14.5-14.9 µs a step, 126 modes, before the stiffness
+        # part went sparse). Rounding it is a fixed relative change of about 6e-8 in the linear
+        # model's damping, four orders below generalized-α's own period error at the highest
+        # modes, (ωh)²/12 ≈ 3e-3 at 3 kHz and h = 10 µs (the flat impact's peak force moved by
+        # 1.6e-7 relative)
+        solved_damping=np.ascontiguousarray(solved_damping, dtype=np.float32),
+        stiffness_rows=solved_stiffness.indptr.astype(np.int64), stiffness_columns=solved_stiffness.indices.astype(np.int64),
+        stiffness_values=solved_stiffness.data.astype(float),
+        unbalance=unbalance, unbalance_solved=np.ascontiguousarray(to_step(S_inv @ unbalance.T).T),
+        piece_vectors=vectors, piece_shapes=np.ascontiguousarray(elastic_pieces @ transform),
+        piece_solved=np.ascontiguousarray(to_step(solved_pieces).T), piece_gram=np.ascontiguousarray(vectors.T @ solved_pieces),
         ring_theta=ring_theta,
-        ring_geometry=np.array([[c.ring.y, c.ring.radius, len(c.ring.theta)] for c in contacts], float),
+        ring_geometry=np.array([[c.ring.y - reference[1], c.ring.radius, len(c.ring.theta)] for c in contacts], float),
         rail_index=np.array([-1 if c.rail_index is None else c.rail_index for c in contacts], dtype=np.int64),
-        journal_points=np.array([np.asarray(s.x, float) for s in springs]).reshape(-1, 3),
+        journal_points=np.array([np.asarray(s.x, float) - reference for s in springs]).reshape(-1, 3),
+        reference=reference,
         contact=np.array([[c.c_h, float(c.defect is not None), float(c.irregularity is not None)] for c in contacts]),
         defect_v=defect_v, defect_d=defect_d, irr_v=irr_v, irr_d=irr_d, irr_grid=irr_grid,
         creep=creep, creep_on=creep_on, speed=max(scenario.speed, 1e-300),
@@ -224,6 +243,40 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
         anchor_velocity=np.asarray(springs[0].anchor_velocity if springs else (0.0, 0.0, 0.0), float),
     )
     return LinearRolling(M, C, K, f, omega, psi0, m, data)
+
+
+def _step_coordinates(S_inv: np.ndarray, C: np.ndarray, K: np.ndarray, e: slice):
+    """(T (m, m), T⁻¹S⁻¹C T (n, n), T⁻¹S⁻¹K T as CSR): the elastic coordinates q = T p in which the
+    step's stiffness part S⁻¹K is block diagonal on the elastic block (real blocks of one or two,
+    from its eigenvectors), so the free response's stiffness product costs O(n) instead of n².
+
+    Generalized-α commutes with a constant change of coordinates (its updates are the same scalar
+    combinations in any), so the steps in p are the steps in q, turned; the damping part S⁻¹C
+    stays dense (a second matrix cannot be made block diagonal by the same T). Where the
+    eigenvectors are ill-conditioned (cond > 1e6: a near-defective S⁻¹K), T = I and the
+    stiffness part is stored as it is."""
+    W = S_inv @ K
+    elastic = W[e, e]
+    transform = np.eye(elastic.shape[0])
+    blocks = elastic
+    if elastic.size:
+        values, vectors = np.linalg.eig(elastic)
+        real_values, real_vectors = scipy.linalg.cdf2rdf(values, vectors)
+        if np.linalg.cond(real_vectors) <= 1e6:
+            transform, blocks = real_vectors, real_values
+    inverse = np.linalg.inv(transform)
+
+    def similar(A):
+        out = A.copy()
+        out[:, e] = out[:, e] @ transform
+        out[e, :] = inverse @ out[e, :]
+        return out
+
+    stiffness = similar(W)
+    # the elastic block's computed similarity differs from the blocks by the eigen solve's
+    # rounding (about 1e-15 of its largest entry here); the blocks are what the step uses
+    stiffness[e, e] = blocks
+    return transform, similar(S_inv @ C), scipy.sparse.csr_matrix(stiffness)
 
 
 def _irregularity_table(contact: WheelRailContact, state: State, scenario: Scenario):
@@ -246,35 +299,57 @@ def _irregularity_table(contact: WheelRailContact, state: State, scenario: Scena
 
 
 def coordinates(lin: LinearRolling, state: State) -> tuple[np.ndarray, np.ndarray]:
-    """(x, ẋ) of the linear model for a full-model state turned about the axle only."""
+    """(x, ẋ) of the linear model for a full-model state turned about the axle only: the
+    reference point's position and velocity, the turning frame's φ = 0 and φ̇ = ω_b − Ω e_y."""
     omega = np.array([0.0, lin.omega, 0.0])
-    return (np.concatenate([state.r, np.zeros(3), state.q, state.z]),
-            np.concatenate([state.v, state.omega - omega, state.qd, state.zd]))
+    reference = lin.data["reference"]
+    turn = _turn(lin.psi0)
+    return (np.concatenate([state.r + reference, np.zeros(3), state.q, state.z]),
+            np.concatenate([state.v + turn @ np.cross(state.omega, reference), state.omega - omega, state.qd, state.zd]))
+
+
+def _turn(psi):
+    """A (3, 3), or (k, 3, 3) for k angles: the turn by ψ (rad) about y, body to inertial."""
+    c, s = np.cos(psi), np.sin(psi)
+    zero, one = np.zeros_like(c), np.ones_like(c)
+    return np.moveaxis(np.array([[c, zero, s], [zero, one, zero], [-s, zero, c]]), (0, 1), (-2, -1))
+
+
+def inertial(lin: LinearRolling, t: np.ndarray, x: np.ndarray, v: np.ndarray):
+    """(r (k, 3), v (k, 3), φ (k, 3), φ̇ (k, 3)): the frame origin's position and velocity and the
+    inertial small rotation and its rate of samples (t (k,), x, ẋ (k, n))."""
+    reference = lin.data["reference"]
+    psi = lin.psi0 + lin.omega * t + x[:, 4]
+    turn = _turn(psi)
+    phi = np.einsum("kij,kj->ki", turn, x[:, 3:6])
+    # d/dt A = Ω A e_y× (the turn's rate, to first order)
+    phi_dot = np.einsum("kij,kj->ki", turn, v[:, 3:6] + lin.omega * np.cross([0.0, 1.0, 0.0], x[:, 3:6]))
+    return (x[:, :3] - reference - np.cross(phi, reference), v[:, :3] - np.cross(phi_dot, reference), phi, phi_dot)
 
 
 def rows(lin: LinearRolling, psi: float):
-    """(L (k, n), L̃ (k, n), L_apply (k, n), w₀ (k,), levers (journals, 3)): the rows at spin
-    angle ψ, dense: what the laws read, the convective part, and the directions the forces act along."""
+    """(L (k, n), L̃ (k, n), w₀ (k,), levers (journals, 3)): the rows at spin angle ψ, dense: what
+    the laws read (and the directions the forces act along) and the convective part."""
     d = lin.data
     nz = lin.mass.shape[0] - 6 - lin.m
-    ids, C, Ct, Ca, w0, _, levers = piece_rows(psi, lin.omega, nz, d["ring_theta"], d["ring_geometry"],
-                                               d["rail_index"], d["journal_points"])
+    ids, C, Ct, w0, _, levers = piece_rows(psi, lin.omega, nz, d["ring_theta"], d["ring_geometry"], d["rail_index"],
+                                           d["journal_points"])
     E = d["piece_vectors"][:, ids]
-    return C @ E.T, Ct @ E.T, Ca @ E.T, w0, levers
+    return C @ E.T, Ct @ E.T, w0, levers
 
 
 def point_forces(lin: LinearRolling, t: float, x: np.ndarray, v: np.ndarray):
-    """(L_apply (k, n), g (k,), readings (wheels, 10)): the directions and values of the point
-    forces at (t, x, ẋ), their generalised force Σ aₖ gₖ = L_applyᵀ g."""
+    """(L (k, n), g (k,), readings (wheels, 10)): the directions and values of the point forces at
+    (t, x, ẋ), their generalised force Σ lₖ gₖ = Lᵀ g."""
     d = lin.data
     psi_nominal = lin.psi0 + lin.omega * t
-    L, Lt, La, w0, levers = rows(lin, psi_nominal + x[4])
+    L, Lt, w0, levers = rows(lin, psi_nominal + x[4])
     k = L.shape[0]
     g, readings = np.zeros(k), np.zeros((d["ring_theta"].shape[0], 10))
     point_laws(L @ x, L @ v + Lt @ x + w0, t, psi_nominal, d["contact"], d["defect_v"], d["defect_d"], d["irr_v"],
                d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"], levers,
                d["anchor_velocity"], g, np.zeros((k, k)), np.zeros((k, k)), readings)
-    return La, g, readings
+    return L, g, readings
 
 
 def journal_forces(lin: LinearRolling, g: np.ndarray) -> np.ndarray:
@@ -327,6 +402,10 @@ def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, ch
     vdot = acceleration(lin, 0.0, x, v)
     accel = vdot.copy()
     g = point_forces(lin, 0.0, x, v)[1].copy()
+    # the kernel steps the coordinates p of _step_coordinates (q = T p); the samples are turned back
+    e = slice(6, 6 + lin.m)
+    for vector in (x, v, vdot, accel):
+        vector[e] = d["transform_inverse"] @ vector[e]
     nc = d["ring_theta"].shape[0]
     nj = d["journal_points"].shape[0]
     peak = np.zeros(nc)
@@ -340,7 +419,8 @@ def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, ch
         out_c, out_j = np.zeros((size, nc, 10)), np.zeros((size, nj, 3))
         records, its, status = advance(
             steps, every, done, h, coefficients, x, v, vdot, accel, g, lin.omega,
-            lin.psi0, m, d["solved_force"], d["solved_response"], d["unbalance_solved"],
+            lin.psi0, m, d["solved_force"], d["solved_damping"], d["stiffness_rows"], d["stiffness_columns"],
+            d["stiffness_values"], d["unbalance_solved"],
             d["piece_shapes"], d["piece_solved"], d["piece_gram"], d["ring_theta"], d["ring_geometry"], d["rail_index"],
             d["journal_points"], d["contact"], d["defect_v"], d["defect_d"],
             d["irr_v"], d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"],
@@ -350,6 +430,8 @@ def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, ch
             raise SolverError(f"t = {(done + status) * h:.6g} s: Newton did not converge in 25 iterations at step {h:.3g} s "
                               "(linear model)")
         done += steps
+        for out in (out_x, out_v):
+            out[:records, e] = out[:records, e] @ d["transform"].T
         if on_chunk is not None and records:
             on_chunk(samples(lin, out_t[:records], out_x[:records], out_v[:records], out_c[:records], out_j[:records]), done)
         elif on_chunk is not None:
@@ -360,13 +442,11 @@ def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, ch
 def samples(lin: LinearRolling, t, x, v, contact, journal) -> dict[str, np.ndarray]:
     """The results-file datasets of recorded (t, x, ẋ) and readings."""
     m = lin.m
-    phi_dot = v[:, 3:6]
-    psi = lin.psi0 + lin.omega * t + x[:, 4]
-    c, s = np.cos(psi), np.sin(psi)
-    omega_body = np.stack([c * phi_dot[:, 0] - s * phi_dot[:, 2], lin.omega + phi_dot[:, 1],
-                           s * phi_dot[:, 0] + c * phi_dot[:, 2]], axis=1)
-    out = {"time": t, "r": x[:, :3], "orientation": orientation(lin, t, x[:, 3:6]), "q": x[:, 6:6 + m],
-           "v": v[:, :3], "omega": omega_body, "qd": v[:, 6:6 + m], "z": x[:, 6 + m:], "zd": v[:, 6 + m:],
+    r, velocity, phi, _ = inertial(lin, t, x, v)
+    # ω_b in the turning frame: (φ̇x + Ω φz, Ω + φ̇y, φ̇z − Ω φx)
+    omega_body = v[:, 3:6] + lin.omega * np.cross([0.0, 1.0, 0.0], x[:, 3:6]) + [0.0, lin.omega, 0.0]
+    out = {"time": t, "r": r, "orientation": orientation(lin, t, phi), "q": x[:, 6:6 + m],
+           "v": velocity, "omega": omega_body, "qd": v[:, 6:6 + m], "z": x[:, 6 + m:], "zd": v[:, 6 + m:],
            "contact/normal_force": contact[:, :, 0], "contact/penetration": contact[:, :, 1],
            "contact/theta": contact[:, :, 2], "contact/x": contact[:, :, 3],
            "contact/creepage": contact[:, :, 4:7], "contact/tangential_force": contact[:, :, 7:10],

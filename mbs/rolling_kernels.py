@@ -1,24 +1,21 @@
 r"""Compiled time stepping of the wheelset linearised about steady rolling (:mod:`mbs.linear_rolling`).
 
 The coordinates x = (r (3), φ (3), q (m), z (n_z)) obey the constant-coefficient equations
-M ẍ + C ẋ + K x = f₀ + f_u(ψ) + Σₖ aₖ(ψ) gₖ, with constant M, C, K (the rigid, elastic and track
-blocks coupled only by the spin-rate Coriolis terms; everything that turns goes through the
-point forces), f_u the rotating force of the mass unbalance, and k point forces gₖ along rows
-that turn with the spin angle ψ: the
+M ẍ + C ẋ + K x = f₀ + f_u(ψ) + Σₖ lₖ(ψ) gₖ, with constant M, C, K (the rigid, elastic and track
+blocks coupled only by the Coriolis terms of the spin and of the roll and yaw, all of the
+turning frame; everything that turns goes through the point forces), f_u the rotating force of
+the mass unbalance, and k point forces gₖ along rows that turn with the spin angle ψ: the
 normal, longitudinal, lateral and spin rows of each wheel's contact, the spin-angle row of the
-defects' radius slope, the three directions of each journal's spring, and four rows of the
-Coriolis couplings of the elastic velocities with the roll and yaw rates (which turn with ψ
-between the body frame of q and the inertial frame of φ). Each law reads its row's position
-uₖ = lₖ·x and velocity wₖ = lₖ·ẋ + l̃ₖ·x + w₀ₖ (l̃ the convective velocity of an elastic
-displacement carried round by the spin) and acts along lₖ, except the coupling rows, which read
-along one vector and act along another (the force along aₖ: Σₖ aₖ gₖ).
+defects' radius slope, and the three directions of each journal's spring. Each law reads its
+row's position uₖ = lₖ·x and velocity wₖ = lₖ·ẋ + l̃ₖ·x + w₀ₖ (l̃ the convective velocity of a
+displacement of the turning frame carried round by the spin) and acts along lₖ.
 
 A generalized-α step (the same scheme and coefficients as :mod:`mbs.integrator`) makes the step's
 acceleration A = S⁻¹ (f − C V₀ − K X₀) + Σₖ S⁻¹aₖ gₖ with the constant S = M + hγ C + h²β' K,
 so the unknowns reduce to the k point forces, u = u₀ + h²β' Z g and w = w₀ + (hγ Z + h²β' Z̃) g
-with Z = L S⁻¹ Aᵀ, Z̃ = L̃ S⁻¹ Aᵀ (L, L̃, A the rows lₖ, l̃ₖ, aₖ). The journal springs and
-the coupling rows have linear laws, so each step eliminates them exactly (their forces are an
-affine function of the contacts'), and Newton solves g = Φ(u(g), w(g)) for the 4·wheels + 1
+with Z = L S⁻¹ Lᵀ, Z̃ = L̃ S⁻¹ Lᵀ (L, L̃ the rows lₖ, l̃ₖ). The journal springs have linear
+laws, so each step eliminates them exactly (their forces are an affine function of the
+contacts'), and Newton solves g = Φ(u(g), w(g)) for the 4·wheels + 1
 contact rows alone. Nothing is left out of that solve: the step is the exact generalized-α step
 of the linear model (``tests/mbs/test_wheelset_run.py`` checks it against a dense solve over
 every coordinate).
@@ -32,9 +29,6 @@ from numba import njit
 #: rows per wheel (normal, longitudinal, lateral, spin) and per journal (x, y, z)
 ROWS_PER_CONTACT = 4
 ROWS_PER_JOURNAL = 3
-#: the Coriolis coupling rows: elastic velocities on the roll and yaw moments, and the roll and
-#: yaw rates on the elastic coordinates
-COUPLING_ROWS = 4
 
 
 @njit(cache=True)
@@ -162,39 +156,37 @@ def _wrap(angle):
 @njit(cache=True)
 def piece_counts(nc, nj):
     """(k rows, a active pieces) for nc wheels and nj journals."""
-    return (ROWS_PER_CONTACT * nc + 1 + ROWS_PER_JOURNAL * nj + COUPLING_ROWS,
-            6 + nc + 6 * nc + 3 * nj + COUPLING_ROWS)
+    return ROWS_PER_CONTACT * nc + 1 + ROWS_PER_JOURNAL * nj, 6 + nc + 6 * nc + 3 * nj
 
 
 @njit(cache=True)
 def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points):
-    """(ids (a,), C (k, a), C̃ (k, a), C_apply (k, a), w₀ (k,), θ_c (wheels,), levers (journals, 3)):
+    """(ids (a,), C (k, a), C̃ (k, a), w₀ (k,), θ_c (wheels,), levers (journals, 3)):
     :func:`fill_piece_rows` into new arrays."""
     nc = ring_theta.shape[0]
     nj = journal_points.shape[0]
     k, a = piece_counts(nc, nj)
     ids = np.zeros(a, dtype=np.int64)
-    C, Ct, Ca = np.zeros((k, a)), np.zeros((k, a)), np.zeros((k, a))
+    C, Ct = np.zeros((k, a)), np.zeros((k, a))
     w0, thetas, levers = np.zeros(k), np.zeros(nc), np.zeros((nj, 3))
-    fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, Ca, w0, thetas,
-                    levers)
-    return ids, C, Ct, Ca, w0, thetas, levers
+    fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, w0, thetas, levers)
+    return ids, C, Ct, w0, thetas, levers
 
 
 @njit(cache=True)
-def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, Ca, w0, thetas,
+def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, w0, thetas,
                     levers):
     """The rows at spin angle ψ as combinations of pieces, written into ids (a,), C (k, a),
-    C̃ (k, a), C_apply (k, a), w₀ (k,), the contact angles θ_c (wheels,) and the journals' inertial
-    levers X (journals, 3): L = C Eᵀ (what the laws read), L̃ = C̃ Eᵀ and the directions the forces
-    act along C_apply Eᵀ, over the active pieces' vectors E (n, a). ring_theta (wheels, r) holds
+    C̃ (k, a), w₀ (k,), the contact angles θ_c (wheels,) and the journals' inertial levers X
+    (journals, 3): L = C Eᵀ (what the laws read, and the directions the forces act along) and
+    L̃ = C̃ Eᵀ, over the active pieces' vectors E (n, a). ring_theta (wheels, r) holds
     each ring's node angles, padded to the largest count r; ring_geometry (wheels, 3) its lateral
     position y, radius R and node count.
 
     Slots: 0-5 the unit vectors of r and φ, then one per wheel for its rail coordinate, then per
     wheel the body components x, y, z of the two ring nodes around θ_c, then per journal its
-    three components, then the four coupling vectors (the roll and yaw rows of the elastic
-    velocities' moment, and the elastic forces of a roll and a yaw rate, all in the body frame)."""
+    three components. The levers (ring_geometry's y, journal_points) are from the reference point
+    of r, and φ's roll and yaw are of the turning frame (see the end)."""
     nc = ring_theta.shape[0]
     r = ring_theta.shape[1]
     nj = journal_points.shape[0]
@@ -269,36 +261,28 @@ def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journ
         Ct[row + 2, slot + 2] = -omega * s
         w0[row] = omega * X2  # Ω e_y × X
         w0[row + 2] = -omega * X0
-    # the forces act along what they read, except the couplings: body-frame moments B q̇ (rows
-    # Bx, Bz) turn into inertial ones A B q̇, and the elastic rows feel D ω_b with ω_b = Aᵀ φ̇;
-    # each as a force −(read) along its apply vector
-    row = rp + 1 + 3 * nj
-    slot = 6 + 7 * nc + 3 * nj
-    Ca[:row] = C[:row]
-    Ca[row:] = 0.0
-    for i in range(COUPLING_ROWS):
-        ids[slot + i] = rigid + nc * r * 3 + 3 * nj + i
-    C[row, slot], C[row, slot + 1] = c, s  # (A B q̇)_x = c Bx q̇ + s Bz q̇
-    Ca[row, 3] = 1.0
-    C[row + 1, slot], C[row + 1, slot + 1] = -s, c  # (A B q̇)_z
-    Ca[row + 1, 5] = 1.0
-    C[row + 2, 3], C[row + 2, 5] = c, -s  # ω_b,x = c φ̇x − s φ̇z
-    Ca[row + 2, slot + 2] = 1.0
-    C[row + 3, 3], C[row + 3, 5] = s, c  # ω_b,z = s φ̇x + c φ̇z
-    Ca[row + 3, slot + 3] = 1.0
+    # roll and yaw are coordinates of the turning frame, φ = A φ_b (A the turn by ψ about y): the
+    # inertial rows above read α·φ, and β·φ in the velocity, so they read (α A) φ_b and, in the
+    # velocity, (Ω α A' + β A) φ_b (A' = dA/dψ); the forces act along what they read
+    for row in range(k):
+        ax, az, bx, bz = C[row, 3], C[row, 5], Ct[row, 3], Ct[row, 5]
+        C[row, 3] = ax * c - az * s
+        C[row, 5] = ax * s + az * c
+        Ct[row, 3] = -omega * (ax * s + az * c) + bx * c - bz * s
+        Ct[row, 5] = omega * (ax * c - az * s) + bx * s + bz * c
 
 
 @njit(cache=True, fastmath=True)
-def _gram_times_rows(GT, Ca, HT, H):
-    """H = G C_applyᵀ (a, k) from Gᵀ (a, a) and C_apply (k, a), through Hᵀ (k, a): each row of Hᵀ
-    is a sum of the few rows of Gᵀ that its row of C_apply picks, read and written contiguously
+def _gram_times_rows(GT, C, HT, H):
+    """H = G Cᵀ (a, k) from Gᵀ (a, a) and C (k, a), through Hᵀ (k, a): each row of Hᵀ
+    is a sum of the few rows of Gᵀ that its row of C picks, read and written contiguously
     (summing down the columns of G into the columns of H strode through both)."""
-    k, a = Ca.shape
+    k, a = C.shape
     for col in range(k):
         for p in range(a):
             HT[col, p] = 0.0
         for q in range(a):
-            cq = Ca[col, q]
+            cq = C[col, q]
             if cq != 0.0:
                 for p in range(a):
                     HT[col, p] += cq * GT[q, p]
@@ -311,7 +295,7 @@ def _gram_times_rows(GT, Ca, HT, H):
 def _rows_times(C, Ct, H, eX, eA, eV, w_const, cx, cv, Zu, Zw, u0, wv0):
     """Zu = h²β' C H, Zw = hγ C H + h²β' C̃ H (k, k) and the rows' free positions u₀ and
     velocities w₀ (k,) from the pieces' products eX, eA, eV (a,): C and C̃ (k, a) have a few
-    non-zeros a row, H = G_a C_applyᵀ (a, k). Compiled apart from the step, with fastmath, as
+    non-zeros a row, H = G_a Cᵀ (a, k). Compiled apart from the step, with fastmath, as
     the condensation and Newton's matrix below: the three together took 6.5 % off the step."""
     k, a = C.shape
     Zu[:] = 0.0
@@ -479,8 +463,7 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
 @njit(cache=True)
 def linear_laws(t, journal, journal_levers, anchor_velocity, constant, on_u, on_w):
     """The linear laws g = b + β_u u + β_w w of the rows after the contacts' (the journal springs,
-    three per journal, then the Coriolis couplings, a force −(what the row reads)), written into
-    b, β_u and β_w (rows). journal (journals, 4, 3): stiffness, damping, anchor at t = 0, preload."""
+    three per journal), written into b, β_u and β_w (rows). journal (journals, 4, 3): stiffness, damping, anchor at t = 0, preload."""
     nj = journal.shape[0]
     for ji in range(nj):
         for comp in range(3):
@@ -491,8 +474,6 @@ def linear_laws(t, journal, journal_levers, anchor_velocity, constant, on_u, on_
                            + journal[ji, 3, comp])
             on_u[i] = -stiffness
             on_w[i] = -damping
-    for i in range(3 * nj, constant.size):
-        constant[i], on_u[i], on_w[i] = 0.0, 0.0, -1.0
 
 
 @njit(cache=True)
@@ -527,28 +508,34 @@ def _matvec(A, x, out, accumulate):
 
 
 @njit(cache=True, fastmath=True)
-def _free_response(response, predicted, out):
-    """out = response @ predicted, four rows at a time: each pass over ``predicted`` then serves
-    four rows, which makes this (n, 2n) product memory-bound instead of latency-bound
-    (6.9 against 9.7 µs for n = 136 here). ``response`` may be float32 (half the bytes to read);
-    the sums are in float64."""
-    n, cols = response.shape
+def _free_response(damping, stiffness_rows, stiffness_columns, stiffness_values, predicted, out):
+    """out = S⁻¹C V₀ + S⁻¹K X₀ for ``predicted`` = [V₀, X₀] (2n,): the damping part a dense (n, n)
+    product (``damping`` float32 or float64, sums in float64) four rows at a time, so that each pass
+    over V₀ serves four rows; the stiffness part sparse (CSR: row pointers, columns, values), as
+    the coordinates make it (:func:`mbs.linear_rolling.linearise`: blocks of one or two on the
+    elastic coordinates)."""
+    n = damping.shape[0]
     i = 0
     while i + 4 <= n:
         a0 = a1 = a2 = a3 = 0.0
-        for j in range(cols):
+        for j in range(n):
             p = predicted[j]
-            a0 += response[i, j] * p
-            a1 += response[i + 1, j] * p
-            a2 += response[i + 2, j] * p
-            a3 += response[i + 3, j] * p
+            a0 += damping[i, j] * p
+            a1 += damping[i + 1, j] * p
+            a2 += damping[i + 2, j] * p
+            a3 += damping[i + 3, j] * p
         out[i], out[i + 1], out[i + 2], out[i + 3] = a0, a1, a2, a3
         i += 4
     for row in range(i, n):
         acc = 0.0
-        for j in range(cols):
-            acc += response[row, j] * predicted[j]
+        for j in range(n):
+            acc += damping[row, j] * predicted[j]
         out[row] = acc
+    for row in range(n):
+        acc = 0.0
+        for k in range(stiffness_rows[row], stiffness_rows[row + 1]):
+            acc += stiffness_values[k] * predicted[n + stiffness_columns[k]]
+        out[row] += acc
 
 
 @njit(cache=True)
@@ -626,12 +613,12 @@ def _solve_small(J, b):
 
 
 @njit(cache=True, fastmath=True)
-def _add_point_forces(A, Ca, g, ids, piece_solved):
-    """A += S⁻¹ (Σₖ aₖ gₖ) = Σ_p (C_applyᵀ g)_p S⁻¹ E_p over the active pieces."""
+def _add_point_forces(A, C, g, ids, piece_solved):
+    """A += S⁻¹ (Σₖ lₖ gₖ) = Σ_p (Cᵀ g)_p S⁻¹ E_p over the active pieces."""
     for p in range(ids.size):
         weight = 0.0
         for row in range(g.size):
-            weight += Ca[row, p] * g[row]
+            weight += C[row, p] * g[row]
         if weight != 0.0:
             solved = piece_solved[ids[p]]
             for j in range(A.size):
@@ -640,7 +627,8 @@ def _add_point_forces(A, Ca, g, ids, piece_solved):
 
 @njit(cache=True)
 def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, accel, g, omega, psi0, m,
-            solved_force, solved_response, unbalance_solved, piece_shapes, piece_solved, piece_gram,
+            solved_force, solved_damping, stiffness_rows, stiffness_columns, stiffness_values,
+            unbalance_solved, piece_shapes, piece_solved, piece_gram,
             ring_theta, ring_geometry, rail_index, journal_points, contact, defect_v, defect_d, irr_v, irr_d,
             irr_grid, creep, creep_on, speed, journal, anchor_velocity, rtol, max_iter,
             out_t, out_x, out_v, out_contact, out_journal, peak):
@@ -651,7 +639,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     pieces need instead of forming S⁻¹ Lᵀ. Returns (records, Newton iterations, status): status 0,
     or the step (1-based) whose Newton iteration failed.
 
-    Per step: the free response A₀, the rows and Z, then the linear rows (journals, couplings)
+    Per step: the free response A₀, the rows and Z, then the linear rows (the journals')
     condensed onto the contacts' (their forces g_L = e + F g_N are exact for any contact forces
     g_N), then Newton over the 4·wheels + 1 contact rows alone, then the correction of A."""
     am, af, beta, gamma = coefficients[0], coefficients[1], coefficients[2], coefficients[3]
@@ -670,7 +658,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     # every array a step needs, once
     base_a, predicted, A0 = np.empty(n), np.empty(2 * n), np.empty(n)
     ids = np.zeros(a, dtype=np.int64)
-    C, Ct, Ca = np.zeros((k, a)), np.zeros((k, a)), np.zeros((k, a))
+    C, Ct = np.zeros((k, a)), np.zeros((k, a))
     w_const, thetas, levers = np.zeros(k), np.zeros(nc), np.zeros((nj, 3))
     eX, eA, eV = np.zeros(a), np.zeros(a), np.zeros(a)
     H, HT, Zu, Zw = np.zeros((a, k)), np.zeros((k, a)), np.zeros((k, k)), np.zeros((k, k))
@@ -695,15 +683,15 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
         psi_nominal = psi0 + omega * t
         psi = psi_nominal + predicted[n + 4]
         # A0 = S⁻¹ (f₀ + f_u − C V₀ − K X₀), f_u the unbalance Ω² A c_radial turning with the body
-        _free_response(solved_response, predicted, A0)
+        _free_response(solved_damping, stiffness_rows, stiffness_columns, stiffness_values, predicted, A0)
         cu, su = np.cos(psi), np.sin(psi)
         for j in range(n):
             A0[j] = solved_force[j] - A0[j] + cu * unbalance_solved[0, j] + su * unbalance_solved[1, j]
-        fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, Ca,
-                        w_const, thetas, levers)
+        fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, w_const,
+                        thetas, levers)
         piece_dots(ids, predicted[n:], A0, predicted[:n], m, nz, piece_shapes, eX, eA, eV)
         # G_a = E_aᵀ S⁻¹ E_a gathered (transposed) from the table only when the active pieces change
-        # (a contact passing a ring node: every few steps), then H = G_a C_applyᵀ, Z = C H and Z̃ = C̃ H
+        # (a contact passing a ring node: every few steps), then H = G_a Cᵀ, Z = C H and Z̃ = C̃ H
         changed = False
         for p in range(a):
             changed = changed or ids[p] != gathered[p]
@@ -712,7 +700,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
                 gathered[p] = ids[p]
                 for q in range(a):
                     GT[q, p] = piece_gram[ids[p], ids[q]]
-        _gram_times_rows(GT, Ca, HT, H)
+        _gram_times_rows(GT, C, HT, H)
         _rows_times(C, Ct, H, eX, eA, eV, w_const, cx, cv, Zu, Zw, u0, wv0)
         # u = u₀ + Zu g, w = w₀ + Zw g. The linear rows' forces g_L = b + β_u u_L + β_w w_L solve
         # (I − P_LL) g_L = c + P_LN g_N with P = β_u Zu_L + β_w Zw_L: g_L = e + F g_N, and the
@@ -779,7 +767,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
                 break
         if not converged:
             return records, iterations, step
-        _add_point_forces(A0, Ca, g, ids, piece_solved)
+        _add_point_forces(A0, C, g, ids, piece_solved)
         for j in range(n):
             x[j] = predicted[n + j] + cx * A0[j]
             v[j] = predicted[j] + cv * A0[j]

@@ -443,7 +443,7 @@ def _dense_steps(lin, x, v, sc, n_steps):
         V0 = v + h * (1 - gamma) * accel
         psi_nominal = lin.psi0 + lin.omega * t
         psi = psi_nominal + X0[4]
-        L, Lt, La, w0, levers = linear_rolling.rows(lin, psi)
+        L, Lt, w0, levers = linear_rolling.rows(lin, psi)
         k = L.shape[0]
         unbalance = math.cos(psi) * d["unbalance"][0] + math.sin(psi) * d["unbalance"][1]
         A = vdot.copy()
@@ -453,8 +453,8 @@ def _dense_steps(lin, x, v, sc, n_steps):
             point_laws(L @ x1, L @ v1 + Lt @ x1 + w0, t, psi_nominal, d["contact"], d["defect_v"], d["defect_d"],
                        d["irr_v"], d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"], levers,
                        d["anchor_velocity"], g, Gu, Gw, readings)
-            residual = M @ A + C @ v1 + K @ x1 - f - unbalance - La.T @ g
-            jacobian = M + cv * C + cx * K - La.T @ (Gu @ (cx * L) + Gw @ (cv * L + cx * Lt))
+            residual = M @ A + C @ v1 + K @ x1 - f - unbalance - L.T @ g
+            jacobian = M + cv * C + cx * K - L.T @ (Gu @ (cx * L) + Gw @ (cv * L + cx * Lt))
             dA = np.linalg.solve(jacobian, -residual)
             A = A + dA
             if np.abs(dA).max() <= 1e-14 * np.abs(A).max():
@@ -467,7 +467,7 @@ def _dense_steps(lin, x, v, sc, n_steps):
 
 
 def test_linear_model_kernel_is_its_generalized_alpha_step(body, tmp_path):
-    """The compiled step (point forces alone, the journal and coupling rows condensed onto the
+    """The compiled step (point forces alone, the journal rows condensed onto the
     contacts', the pieces' table gathered when the contact passes a ring node, extrapolated
     starting forces) against the same generalized-α step solved densely over every coordinate,
     150 steps through a 50 mm flat's impact at 400 km/h, co-running track and creep forces."""
@@ -484,7 +484,8 @@ def test_linear_model_kernel_is_its_generalized_alpha_step(body, tmp_path):
     kernel_n = np.concatenate([c["contact/normal_force"] for c in chunks])
     theta = np.concatenate([c["contact/theta"] for c in chunks])
     dense_x, dense_n = _dense_steps(lin, x, v, sc, sc.n_steps)
-    dense_x = np.column_stack([dense_x[:, :3], dense_x[:, 6:]])
+    times = sc.step * np.arange(1, sc.n_steps + 1)
+    dense_x = np.column_stack([linear_rolling.inertial(lin, times, dense_x, np.zeros_like(dense_x))[0], dense_x[:, 6:]])
     ring = body.rings[0].theta
     assert np.ptp(theta[:, 0]) > 2 * np.max(np.diff(ring))  # the contacts passed ring nodes
     assert kernel_n.max() > 2 * kernel_n[0].max()  # and the flat's impact
