@@ -157,6 +157,25 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
             raise InputError(f"the linear model has no {type(element).__name__}", scenario.source, "run.model")
     if len({s.anchor_velocity for s in springs}) > 1:
         raise InputError("the linear model needs one bogie frame speed for every journal", scenario.source, "suspension")
+    if springs and springs[0].anchor_velocity[1] != 0.0:
+        raise InputError("the linear model's bogie frame moves along the track (x) only", scenario.source, "suspension")
+    # each journal spring's axial (y) direction does not turn with ψ: it reads r_y + (φ × x̂)_y + Φ_y q
+    # (x̂ the journal point from the reference point), so its stiffness and damping go into K and C
+    # and its constant force into f; the x and z directions are rows of the point-force solve
+    axial_rows = np.zeros((len(springs), n))
+    axial = np.zeros((len(springs), 3))  # k_y, c_y and the constant force b_y: g_y = b_y − k_y u_y − c_y w_y
+    for i, spring in enumerate(springs):
+        point = np.asarray(spring.x, float) - reference
+        row = axial_rows[i]
+        row[1], row[3], row[5] = 1.0, -point[2], point[0]
+        row[e] = np.asarray(spring.shape, float)[1]
+        stiffness, damping = spring.stiffness[1], spring.damping[1]
+        anchor = np.asarray(spring.x if spring.anchor is None else spring.anchor, float)
+        constant = -stiffness * (point[1] - anchor[1]) + spring.preload[1]
+        axial[i] = stiffness, damping, constant
+        K += stiffness * np.outer(row, row)
+        C += damping * np.outer(row, row)
+        f += constant * row
     am, af, beta, gamma = GeneralizedAlpha(rho_inf=scenario.rho_inf).coefficients
     h = scenario.step
     S = M + h * gamma * C + h * h * beta * (1 - af) / (1 - am) * K
@@ -173,7 +192,9 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
         ring_shapes[i, :count] = c.ring.shapes
         ring_theta[i, :count] = c.ring.theta
         ring_theta[i, count:] = c.ring.theta[-1]
-    journal_shapes = np.ascontiguousarray(np.stack([s.shape for s in springs]), float) if springs else np.zeros((0, 3, m))
+    # the journal pieces: the body components x and z of each journal's shape
+    journal_shapes = (np.ascontiguousarray(np.stack([np.asarray(s.shape, float)[[0, 2]] for s in springs]))
+                      if springs else np.zeros((0, 2, m)))
     defect_v = np.zeros((len(contacts), DEFECT_SAMPLES))
     defect_d = np.zeros_like(defect_v)
     angles = -np.pi + 2 * np.pi * np.arange(DEFECT_SAMPLES) / DEFECT_SAMPLES
@@ -239,7 +260,9 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
         contact=np.array([[c.c_h, float(c.defect is not None), float(c.irregularity is not None)] for c in contacts]),
         defect_v=defect_v, defect_d=defect_d, irr_v=irr_v, irr_d=irr_d, irr_grid=irr_grid,
         creep=creep, creep_on=creep_on, speed=max(scenario.speed, 1e-300),
-        journal=np.array([[s.stiffness, s.damping, s.anchor, s.preload] for s in springs], float).reshape(-1, 4, 3),
+        journal=np.array([[s.stiffness, s.damping, s.x if s.anchor is None else s.anchor, s.preload] for s in springs],
+                         float).reshape(-1, 4, 3),
+        journal_axial_rows=axial_rows, journal_axial=axial,
         anchor_velocity=np.asarray(springs[0].anchor_velocity if springs else (0.0, 0.0, 0.0), float),
     )
     return LinearRolling(M, C, K, f, omega, psi0, m, data)
@@ -352,17 +375,27 @@ def point_forces(lin: LinearRolling, t: float, x: np.ndarray, v: np.ndarray):
     return L, g, readings
 
 
-def journal_forces(lin: LinearRolling, g: np.ndarray) -> np.ndarray:
-    """(journals, 3) N: the suspension forces on the wheelset among the point forces g (k,)."""
+def journal_forces(lin: LinearRolling, g: np.ndarray, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(journals, 3) N: the suspension forces on the wheelset, x and z among the point forces
+    g (k,), the axial y from the coordinates (x, ẋ)."""
     start = ROWS_PER_CONTACT * lin.data["ring_theta"].shape[0] + 1
     journals = lin.data["journal_points"].shape[0]
-    return g[start:start + ROWS_PER_JOURNAL * journals].reshape(journals, 3)
+    out = np.zeros((journals, 3))
+    out[:, [0, 2]] = g[start:start + ROWS_PER_JOURNAL * journals].reshape(journals, ROWS_PER_JOURNAL)
+    out[:, 1] = _axial_forces(lin, x[None], v[None])[0]
+    return out
+
+
+def _axial_forces(lin: LinearRolling, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(k, journals) N: the journal springs' axial forces at samples x, ẋ (k, n)."""
+    rows, (stiffness, damping, constant) = lin.data["journal_axial_rows"], lin.data["journal_axial"].T
+    return constant - stiffness * (x @ rows.T) - damping * (v @ rows.T)
 
 
 def first_sample(lin: LinearRolling, x: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
     """The results-file datasets of the start (t = 0, x, ẋ), one row each."""
     _, g, readings = point_forces(lin, 0.0, x, v)
-    return samples(lin, np.zeros(1), x[None], v[None], readings[None], journal_forces(lin, g)[None])
+    return samples(lin, np.zeros(1), x[None], v[None], readings[None], journal_forces(lin, g, x, v)[None])
 
 
 def acceleration(lin: LinearRolling, t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -432,6 +465,7 @@ def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, ch
         done += steps
         for out in (out_x, out_v):
             out[:records, e] = out[:records, e] @ d["transform"].T
+        out_j[:records, :, 1] = _axial_forces(lin, out_x[:records], out_v[:records])
         if on_chunk is not None and records:
             on_chunk(samples(lin, out_t[:records], out_x[:records], out_v[:records], out_c[:records], out_j[:records]), done)
         elif on_chunk is not None:

@@ -26,9 +26,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-#: rows per wheel (normal, longitudinal, lateral, spin) and per journal (x, y, z)
+#: rows per wheel (normal, longitudinal, lateral, spin) and per journal: the inertial x and z
+#: of its spring, which turn with ψ (the axial y row does not: the linear model's constant
+#: matrices hold it)
 ROWS_PER_CONTACT = 4
-ROWS_PER_JOURNAL = 3
+ROWS_PER_JOURNAL = 2
+JOURNAL_COMPONENTS = (0, 2)
 
 
 @njit(cache=True)
@@ -156,7 +159,7 @@ def _wrap(angle):
 @njit(cache=True)
 def piece_counts(nc, nj):
     """(k rows, a active pieces) for nc wheels and nj journals."""
-    return ROWS_PER_CONTACT * nc + 1 + ROWS_PER_JOURNAL * nj, 6 + nc + 6 * nc + 3 * nj
+    return ROWS_PER_CONTACT * nc + 1 + ROWS_PER_JOURNAL * nj, 6 + nc + 6 * nc + ROWS_PER_JOURNAL * nj
 
 
 @njit(cache=True)
@@ -241,26 +244,26 @@ def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journ
         X1 = journal_points[ji, 1]
         X2 = -s * journal_points[ji, 0] + c * journal_points[ji, 2]
         levers[ji, 0], levers[ji, 1], levers[ji, 2] = X0, X1, X2
-        row = rp + 1 + 3 * ji
-        slot = 6 + 7 * nc + 3 * ji
-        for comp in range(3):
-            ids[slot + comp] = rigid + nc * r * 3 + 3 * ji + comp
-            C[row + comp, comp] = 1.0
-        # φ × X: (φ × X)_x = X_z φ_y − X_y φ_z, (φ × X)_y = −X_z φ_x + X_x φ_z, (φ × X)_z = X_y φ_x − X_x φ_y
+        # rows x and z; pieces: the journal shape's body components x and z
+        row = rp + 1 + ROWS_PER_JOURNAL * ji
+        slot = 6 + 7 * nc + ROWS_PER_JOURNAL * ji
+        for i in range(ROWS_PER_JOURNAL):
+            ids[slot + i] = rigid + nc * r * 3 + ROWS_PER_JOURNAL * ji + i
+        C[row, 0] = 1.0
+        C[row + 1, 2] = 1.0
+        # φ × X: (φ × X)_x = X_z φ_y − X_y φ_z, (φ × X)_z = X_y φ_x − X_x φ_y
         C[row, 4], C[row, 5] = X2, -X1
-        C[row + 1, 3], C[row + 1, 5] = -X2, X0
-        C[row + 2, 3], C[row + 2, 4] = X1, -X0
+        C[row + 1, 3], C[row + 1, 4] = X1, -X0
         C[row, slot] = c
-        C[row, slot + 2] = s
-        C[row + 1, slot + 1] = 1.0
-        C[row + 2, slot] = -s
-        C[row + 2, slot + 2] = c
+        C[row, slot + 1] = s
+        C[row + 1, slot] = -s
+        C[row + 1, slot + 1] = c
         Ct[row, slot] = -omega * s
-        Ct[row, slot + 2] = omega * c
-        Ct[row + 2, slot] = -omega * c
-        Ct[row + 2, slot + 2] = -omega * s
+        Ct[row, slot + 1] = omega * c
+        Ct[row + 1, slot] = -omega * c
+        Ct[row + 1, slot + 1] = -omega * s
         w0[row] = omega * X2  # Ω e_y × X
-        w0[row + 2] = -omega * X0
+        w0[row + 1] = -omega * X0
     # roll and yaw are coordinates of the turning frame, φ = A φ_b (A the turn by ψ about y): the
     # inertial rows above read α·φ, and β·φ in the velocity, so they read (α A) φ_b and, in the
     # velocity, (Ω α A' + β A) φ_b (A' = dA/dψ); the forces act along what they read
@@ -462,12 +465,13 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
 
 @njit(cache=True)
 def linear_laws(t, journal, journal_levers, anchor_velocity, constant, on_u, on_w):
-    """The linear laws g = b + β_u u + β_w w of the rows after the contacts' (the journal springs,
-    three per journal), written into b, β_u and β_w (rows). journal (journals, 4, 3): stiffness, damping, anchor at t = 0, preload."""
+    """The linear laws g = b + β_u u + β_w w of the rows after the contacts' (the journal springs'
+    x and z), written into b, β_u and β_w (rows). journal (journals, 4, 3): stiffness, damping, anchor at t = 0, preload."""
     nj = journal.shape[0]
     for ji in range(nj):
-        for comp in range(3):
-            i = 3 * ji + comp
+        for offset in range(ROWS_PER_JOURNAL):
+            i = ROWS_PER_JOURNAL * ji + offset
+            comp = JOURNAL_COMPONENTS[offset]
             stiffness, damping = journal[ji, 0, comp], journal[ji, 1, comp]
             anchor = journal[ji, 2, comp] + anchor_velocity[comp] * t
             constant[i] = (-stiffness * (journal_levers[ji, comp] - anchor) + damping * anchor_velocity[comp]
@@ -781,8 +785,8 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             out_x[records] = x
             out_v[records] = v
             out_contact[records] = readings
-            for ji in range(nj):
-                for comp in range(3):
-                    out_journal[records, ji, comp] = g[kn + 3 * ji + comp]
+            for ji in range(nj):  # x and z; the caller adds the axial y (a linear function of x and v)
+                for offset in range(ROWS_PER_JOURNAL):
+                    out_journal[records, ji, JOURNAL_COMPONENTS[offset]] = g[kn + ROWS_PER_JOURNAL * ji + offset]
             records += 1
     return records, iterations, 0
