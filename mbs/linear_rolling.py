@@ -240,12 +240,14 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
         m=m,
         transform=transform, transform_inverse=inverse,
         solved_force=to_step(S_inv @ f),
-        # T⁻¹S⁻¹C T stored in single precision (sums in double): the step's largest product reads
-        # half the bytes (13.1-13.4 against 14.5-14.9 µs a step, 126 modes, before the stiffness
-        # part went sparse). Rounding it is a fixed relative change of about 6e-8 in the linear
-        # model's damping, four orders below generalized-α's own period error at the highest
-        # modes, (ωh)²/12 ≈ 3e-3 at 3 kHz and h = 10 µs (the flat impact's peak force moved by
-        # 1.6e-7 relative)
+        # T⁻¹S⁻¹C T (the gyroscopic and damping part of the free response) in single precision,
+        # stored and summed (V₀ rounded to it): the step's one dense product reads half the bytes
+        # and runs eight-wide. Storing it so is a fixed relative change of about 6e-8 in the
+        # model's damping, four orders below generalized-α's own period error at the highest modes,
+        # (ωh)²/12 ≈ 3e-3 at 3 kHz and h = 10 µs (the flat impact's peak force moved by 1.6e-7);
+        # summing in single adds a rounding of about 1e-7 of that part, itself a fraction Ω/ω of
+        # the elastic accelerations, in each step (the peak moved by 8e-10 more, bench_mbs.py's
+        # scenario, 10.6-11.2 against 11.2-11.6 µs a step alternated in one process)
         solved_damping=np.ascontiguousarray(solved_damping, dtype=np.float32),
         stiffness_rows=solved_stiffness.indptr.astype(np.int64), stiffness_columns=solved_stiffness.indices.astype(np.int64),
         stiffness_values=solved_stiffness.data.astype(float),

@@ -512,18 +512,21 @@ def _matvec(A, x, out, accumulate):
 
 
 @njit(cache=True, fastmath=True)
-def _free_response(damping, stiffness_rows, stiffness_columns, stiffness_values, predicted, out):
+def _free_response(damping, stiffness_rows, stiffness_columns, stiffness_values, predicted, velocities, out):
     """out = S⁻¹C V₀ + S⁻¹K X₀ for ``predicted`` = [V₀, X₀] (2n,): the damping part a dense (n, n)
-    product (``damping`` float32 or float64, sums in float64) four rows at a time, so that each pass
-    over V₀ serves four rows; the stiffness part sparse (CSR: row pointers, columns, values), as
-    the coordinates make it (:func:`mbs.linear_rolling.linearise`: blocks of one or two on the
-    elastic coordinates)."""
+    product in the precision of ``damping`` (V₀ rounded into ``velocities`` (n,) of that dtype),
+    four rows at a time, so that each pass over V₀ serves four rows; the stiffness part sparse
+    (CSR: row pointers, columns, values) and in float64, as the coordinates make it
+    (:func:`mbs.linear_rolling.linearise`: blocks of one or two on the elastic coordinates)."""
     n = damping.shape[0]
+    for j in range(n):
+        velocities[j] = predicted[j]
+    zero = velocities[0] - velocities[0]
     i = 0
     while i + 4 <= n:
-        a0 = a1 = a2 = a3 = 0.0
+        a0 = a1 = a2 = a3 = zero
         for j in range(n):
-            p = predicted[j]
+            p = velocities[j]
             a0 += damping[i, j] * p
             a1 += damping[i + 1, j] * p
             a2 += damping[i + 2, j] * p
@@ -531,15 +534,15 @@ def _free_response(damping, stiffness_rows, stiffness_columns, stiffness_values,
         out[i], out[i + 1], out[i + 2], out[i + 3] = a0, a1, a2, a3
         i += 4
     for row in range(i, n):
-        acc = 0.0
+        acc = zero
         for j in range(n):
-            acc += damping[row, j] * predicted[j]
+            acc += damping[row, j] * velocities[j]
         out[row] = acc
     for row in range(n):
-        acc = 0.0
+        acc64 = 0.0
         for k in range(stiffness_rows[row], stiffness_rows[row + 1]):
-            acc += stiffness_values[k] * predicted[n + stiffness_columns[k]]
-        out[row] += acc
+            acc64 += stiffness_values[k] * predicted[n + stiffness_columns[k]]
+        out[row] += acc64
 
 
 @njit(cache=True)
@@ -661,6 +664,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     kl = k - kn
     # every array a step needs, once
     base_a, predicted, A0 = np.empty(n), np.empty(2 * n), np.empty(n)
+    velocities = np.zeros(n, dtype=solved_damping.dtype)
     ids = np.zeros(a, dtype=np.int64)
     C, Ct = np.zeros((k, a)), np.zeros((k, a))
     w_const, thetas, levers = np.zeros(k), np.zeros(nc), np.zeros((nj, 3))
@@ -687,7 +691,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
         psi_nominal = psi0 + omega * t
         psi = psi_nominal + predicted[n + 4]
         # A0 = S⁻¹ (f₀ + f_u − C V₀ − K X₀), f_u the unbalance Ω² A c_radial turning with the body
-        _free_response(solved_damping, stiffness_rows, stiffness_columns, stiffness_values, predicted, A0)
+        _free_response(solved_damping, stiffness_rows, stiffness_columns, stiffness_values, predicted, velocities, A0)
         cu, su = np.cos(psi), np.sin(psi)
         for j in range(n):
             A0[j] = solved_force[j] - A0[j] + cu * unbalance_solved[0, j] + su * unbalance_solved[1, j]

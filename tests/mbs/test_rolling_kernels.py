@@ -6,7 +6,8 @@ import pytest
 
 from mbs.creep import CreepLaw
 from mbs.defects import HaversineFlat
-from mbs.rolling_kernels import _solve_columns, _solve_small, creep_forces, hermite, point_laws
+from mbs.rolling_kernels import (JOURNAL_COMPONENTS, ROWS_PER_JOURNAL, _solve_columns, _solve_small, creep_forces,
+                                 hermite, point_laws)
 
 
 def _creep_parameters(law: CreepLaw) -> np.ndarray:
@@ -79,12 +80,12 @@ def test_solve_by_columns_is_lapack():
     assert ok and np.allclose(X, np.linalg.solve(J, B), rtol=1e-12, atol=1e-12)
 
 
-def test_journal_and_coupling_rows_are_their_laws():
-    """The journal springs' rows: g = -k (X + u - anchor(t)) - c (w - v_anchor) + preload, with
-    derivatives -k and -c; the coupling rows g = -w; and the contacts' rows off the rail zero."""
+def test_journal_rows_are_their_laws():
+    """The journal springs' x and z rows: g = -k (X + u - anchor(t)) - c (w - v_anchor) + preload,
+    with derivatives -k and -c; and the contacts' rows off the rail zero."""
     rng = np.random.default_rng(4)
     nc, nj = 2, 2
-    k = 4 * nc + 1 + 3 * nj + 4
+    k = 4 * nc + 1 + ROWS_PER_JOURNAL * nj
     u, w = 1e-4 * rng.standard_normal(k), 1e-2 * rng.standard_normal(k)
     u[[0, 4]] = 1e-3  # both wheels lifted off their rails: no contact force
     journal = rng.uniform(1e5, 1e6, (nj, 4, 3))
@@ -97,11 +98,11 @@ def test_journal_and_coupling_rows_are_their_laws():
     point_laws(u, w, t, 0.0, contact, np.zeros((nc, 4)), np.zeros((nc, 4)), np.zeros((nc, 4)), np.zeros((nc, 4)),
                np.zeros((nc, 2)), creep, False, 83.0, journal, levers, anchor_velocity, g, Gu, Gw, readings)
     assert not g[:4 * nc + 1].any() and not readings[:, 0].any()
+    components = list(JOURNAL_COMPONENTS)
     for ji in range(nj):
-        rows = slice(4 * nc + 1 + 3 * ji, 4 * nc + 4 + 3 * ji)
-        stiffness, damping, anchor, preload = journal[ji]
-        expected = (-stiffness * (levers[ji] + u[rows] - anchor - anchor_velocity * t)
-                    - damping * (w[rows] - anchor_velocity) + preload)
+        rows = slice(4 * nc + 1 + ROWS_PER_JOURNAL * ji, 4 * nc + 1 + ROWS_PER_JOURNAL * (ji + 1))
+        stiffness, damping, anchor, preload = journal[ji][:, components]
+        expected = (-stiffness * (levers[ji, components] + u[rows] - anchor - anchor_velocity[components] * t)
+                    - damping * (w[rows] - anchor_velocity[components]) + preload)
         assert np.allclose(g[rows], expected, rtol=1e-12)
         assert np.allclose(np.diag(Gu[rows, rows]), -stiffness) and np.allclose(np.diag(Gw[rows, rows]), -damping)
-    assert np.array_equal(g[-4:], -w[-4:]) and np.array_equal(np.diag(Gw)[-4:], -np.ones(4))

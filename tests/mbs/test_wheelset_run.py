@@ -389,6 +389,11 @@ def test_linear_model_matches_the_full_model_on_a_flat_impact(body, tmp_path):
         q_full, q_lin = f["q"][:], g["q"][:]
         Fx_full, Fx_lin = f["contact/tangential_force"][:, :, 0], g["contact/tangential_force"][:, :, 0]
         journal_full, journal_lin = f["journal_force"][:], g["journal_force"][:]
+        r_full, r_lin = f["r"][:], g["r"][:]
+        w_full, w_lin = f["omega"][:], g["omega"][:]
+        o_full, o_lin = f["orientation"][:], g["orientation"][:]
+    print(f"r {np.abs(r_lin - r_full).max():.2e} m, omega {np.abs(w_lin - w_full).max(axis=0)} of "
+          f"{np.abs(w_full - w_full[0]).max(axis=0)} rad/s, orientation {np.abs(np.abs(np.sum(o_lin * o_full, axis=1)) - 1).max():.2e}")
     peak = N_full.max()
     print(f"flat impact, full against linear: peaks {np.round(full['peak_force_n'], 1)} and "
           f"{np.round(linear['peak_force_n'], 1)} N; normal force {np.abs(N_lin - N_full).max() / peak:.2e} of the "
@@ -399,7 +404,40 @@ def test_linear_model_matches_the_full_model_on_a_flat_impact(body, tmp_path):
     assert np.abs(N_lin - N_full).max() <= 1e-3 * peak
     assert np.abs(q_lin - q_full).max() <= 5e-3 * np.abs(q_full).max()
     assert np.abs(journal_lin - journal_full).max() <= 2e-4 * np.abs(journal_full).max()
+    # the rigid motion, the linear model's roll and yaw turned back from its turning frame (measured
+    # on a Zen 3 EPYC, 2026-12-23: r within 4.8e-7 m, ω within 1.9e-3, 1.1e-3 and 1.2e-2 of its
+    # change per component, the orientations' quaternions within 2e-13)
+    assert np.abs(r_lin - r_full).max() <= 5e-6
+    assert np.all(np.abs(w_lin - w_full).max(axis=0) <= 0.05 * np.abs(w_full - w_full[0]).max(axis=0))
+    assert np.abs(np.abs(np.sum(o_lin * o_full, axis=1)) - 1).max() <= 1e-10
     assert np.sqrt(np.mean((Fx_lin - Fx_full) ** 2)) <= 0.04 * np.sqrt(np.mean(Fx_full ** 2))
+
+
+def test_linear_model_rigid_rotation_is_the_inertial_one_turned(body, tmp_path):
+    """Roll and yaw in the turning frame: the rigid rotation's block (Id η̈ + iΩ(Ip − 2Id) η̇ +
+    Ω²(Ip − Id) η) has the eigenvalues of the inertial Id ξ̈ + i Ip Ω ξ̇ = 0 (0 and the nutation
+    Ip Ω / Id) shifted by the frame's turn Ω: ±iΩ and ±iΩ (1 − Ip/Id)."""
+    from mbs import linear_rolling
+
+    sc = dataclasses.replace(scenario(tmp_path, speed=300.0, duration=0.001), model="linear")
+    wm, state = steady_rolling(build_model(body, sc), sc.speed)
+    lin = linear_rolling.linearise(wm, state, sc)
+    tilt = [3, 5]
+    M, C, K = (A[np.ix_(tilt, tilt)] for A in (lin.mass, lin.damping, lin.stiffness))
+    Id, Ip, omega = M[0, 0], lin.mass[4, 4], lin.omega
+    companion = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+    values, vectors = np.linalg.eig(companion)
+    found = np.sort(np.abs(values.imag))
+    # and they whirl as η = φx + i φz ∝ e^{+iλt}: (φx, φz) ∝ (1, −i) for Im λ > 0 (the inertial
+    # fixed tilt and the backward nutation, ξ = e^{-iΩt} η); a gyroscopic term of the wrong sign
+    # has the same frequencies but the opposite whirl
+    forward = values.imag > 0
+    assert forward.sum() == 2
+    assert np.allclose(vectors[1, forward] / vectors[0, forward], -1j, atol=1e-6)
+    expected = np.sort([omega, omega, abs(omega * (1 - Ip / Id)), abs(omega * (1 - Ip / Id))])
+    print(f"turning-frame whirl {found} rad/s, expected {expected} (Ip/Id = {Ip / Id:.4f})")
+    # (the journals' axial springs add a trace: their points sit within meshing noise of the axle)
+    assert np.allclose(found, expected, rtol=1e-7)
 
 
 def test_linear_model_refuses_what_it_does_not_model(body, tmp_path):
