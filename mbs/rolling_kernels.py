@@ -89,7 +89,8 @@ def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN):
     dN[:] = 0.0
     if load <= 0.0:
         return
-    shear_ab = creep[0] * load ** (2.0 / 3.0)  # G a b
+    root = np.cbrt(load)  # N^(2/3) as a cube root squared rather than a general power
+    shear_ab = creep[0] * root * root  # G a b
     area = shear_ab / creep[6]  # a b
     f11 = shear_ab * creep[1]
     f22 = shear_ab * creep[2]
@@ -601,22 +602,29 @@ def _solve_columns(J, B):
 @njit(cache=True)
 def _solve_small(J, b):
     """x with J x = b (b (k,)) as :func:`_solve_columns` (the same guard, no pivoting), J and b
-    overwritten; (x, False) for a singular J. Written for one right-hand side: Newton's solve,
-    twice a step, took 1100 cycles through the general one and its loop over the columns of B."""
-    k = J.shape[0]
+    overwritten (J by its L U, for :func:`_solve_factored`); (x, False) for a singular J. Written
+    for one right-hand side: Newton's solve, twice a step, took 1100 cycles through the general
+    one and its loop over the columns of B."""
     if not _factor(J):
         return b, False
+    return _solve_factored(J, b), True
+
+
+@njit(cache=True)
+def _solve_factored(LU, b):
+    """x with L U x = b, b overwritten: LU from :func:`_factor`."""
+    k = LU.shape[0]
     for row in range(k):
         acc = b[row]
         for j in range(row):
-            acc -= J[row, j] * b[j]
+            acc -= LU[row, j] * b[j]
         b[row] = acc
     for row in range(k - 1, -1, -1):
         acc = b[row]
         for j in range(row + 1, k):
-            acc -= J[row, j] * b[j]
-        b[row] = acc / J[row, row]
-    return b, True
+            acc -= LU[row, j] * b[j]
+        b[row] = acc / LU[row, row]
+    return b
 
 
 @njit(cache=True, fastmath=True)
@@ -740,11 +748,21 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             _matvec(Zwn, g[:kn], w, True)
             contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on,
                          speed, law, Gu, Gw, readings, T, dT, dTdN)
-            # J = I − Φ_u Zu − Φ_w Zw, over the few non-zero law derivatives
-            _newton_system(law, g, Gu, Gw, Zun, Zwn, J, dg)
-            dg, ok_solve = _solve_small(J, dg)
-            if not ok_solve:
-                return records, iterations, step
+            if it == 1:
+                # the second iteration with the first's factor of J (a chord step): the first
+                # correction moved the law derivatives by parts in 1e4 (the Hertz stiffness by
+                # half the relative change of the normal force), so this step's remaining error
+                # is that much of its correction, far inside the test below; a rate that says
+                # otherwise goes on with Newton's own matrix
+                for i in range(kn):
+                    dg[i] = law[i] - g[i]
+                _solve_factored(J, dg)
+            else:
+                # J = I − Φ_u Zu − Φ_w Zw, over the few non-zero law derivatives
+                _newton_system(law, g, Gu, Gw, Zun, Zwn, J, dg)
+                dg, ok_solve = _solve_small(J, dg)
+                if not ok_solve:
+                    return records, iterations, step
             for i in range(kn):
                 g[i] += dg[i]
             for i in range(kl):
