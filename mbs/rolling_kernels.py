@@ -514,19 +514,20 @@ def _matvec(A, x, out, accumulate):
 
 @njit(cache=True, fastmath=True)
 def _free_response(damping, stiffness_rows, stiffness_columns, stiffness_values, predicted, velocities, out):
-    """out = S⁻¹C V₀ + S⁻¹K X₀ for ``predicted`` = [V₀, X₀] (2n,): the damping part a dense (n, n)
-    product in the precision of ``damping`` (V₀ rounded into ``velocities`` (n,) of that dtype),
-    four rows at a time, so that each pass over V₀ serves four rows; the stiffness part sparse
-    (CSR: row pointers, columns, values) and in float64, as the coordinates make it
+    """out = S⁻¹C V₀ + S⁻¹K X₀ for ``predicted`` = [V₀, X₀] (2n,): the damping part a dense (n, c)
+    product in the precision of ``damping`` (V₀ rounded into ``velocities`` (c,) of that dtype; the
+    c − n columns past n are zero padding, which keeps each row on whole cache lines), four rows
+    at a time, so that each pass over V₀ serves four rows; the stiffness part sparse (CSR: row
+    pointers, columns, values) and in float64, as the coordinates make it
     (:func:`mbs.linear_rolling.linearise`: blocks of one or two on the elastic coordinates)."""
-    n = damping.shape[0]
+    n, cols = damping.shape
     for j in range(n):
         velocities[j] = predicted[j]
     zero = velocities[0] - velocities[0]
     i = 0
     while i + 4 <= n:
         a0 = a1 = a2 = a3 = zero
-        for j in range(n):
+        for j in range(cols):
             p = velocities[j]
             a0 += damping[i, j] * p
             a1 += damping[i + 1, j] * p
@@ -536,7 +537,7 @@ def _free_response(damping, stiffness_rows, stiffness_columns, stiffness_values,
         i += 4
     for row in range(i, n):
         acc = zero
-        for j in range(n):
+        for j in range(cols):
             acc += damping[row, j] * velocities[j]
         out[row] = acc
     for row in range(n):
@@ -672,7 +673,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     kl = k - kn
     # every array a step needs, once
     base_a, predicted, A0 = np.empty(n), np.empty(2 * n), np.empty(n)
-    velocities = np.zeros(n, dtype=solved_damping.dtype)
+    velocities = np.zeros(solved_damping.shape[1], dtype=solved_damping.dtype)
     ids = np.zeros(a, dtype=np.int64)
     C, Ct = np.zeros((k, a)), np.zeros((k, a))
     w_const, thetas, levers = np.zeros(k), np.zeros(nc), np.zeros((nj, 3))
