@@ -27,7 +27,8 @@ turn. Terms kept, all taken from the same body file and kernel as the full model
   Id η̈ + i Ω (Ip − 2 Id) η̇ + Ω² (Ip − Id) η = the body-frame moment;
 - track masses, pads and ballast as in the full model; contacts (Hertz, defects, irregularity,
   creep with the convective velocity Ω e_y × A Φ q of the turning deformation) and the journal
-  springs through their rows.
+  springs' longitudinal and vertical directions through their rows; the springs' axial direction,
+  which does not turn, in K, C and f.
 
 Dropped: terms of second order in (q, φ, φ̇) (the q-dependence of the inertia and of the
 couplings), the products of inertia, and the curvatures of the irregularity and the defects in

@@ -1,17 +1,18 @@
 r"""Compiled time stepping of the wheelset linearised about steady rolling (:mod:`mbs.linear_rolling`).
 
 The coordinates x = (r (3), φ (3), q (m), z (n_z)) obey the constant-coefficient equations
-M ẍ + C ẋ + K x = f₀ + f_u(ψ) + Σₖ lₖ(ψ) gₖ, with constant M, C, K (the rigid, elastic and track
-blocks coupled only by the Coriolis terms of the spin and of the roll and yaw, all of the
-turning frame; everything that turns goes through the point forces), f_u the rotating force of
+M ẍ + C ẋ + K x = f₀ + f_u(ψ) + Σₖ lₖ(ψ) gₖ, with constant M, C, K (the rigid and elastic
+blocks coupled by the Coriolis terms of the spin, roll and yaw, in the turning frame, and by the
+journal springs' axial direction; everything that turns goes through the point forces), f_u the rotating force of
 the mass unbalance, and k point forces gₖ along rows that turn with the spin angle ψ: the
 normal, longitudinal, lateral and spin rows of each wheel's contact, the spin-angle row of the
-defects' radius slope, and the three directions of each journal's spring. Each law reads its
+defects' radius slope, and the longitudinal and vertical directions of each journal's spring
+(its axial direction does not turn: the constant matrices hold it). Each law reads its
 row's position uₖ = lₖ·x and velocity wₖ = lₖ·ẋ + l̃ₖ·x + w₀ₖ (l̃ the convective velocity of a
 displacement of the turning frame carried round by the spin) and acts along lₖ.
 
 A generalized-α step (the same scheme and coefficients as :mod:`mbs.integrator`) makes the step's
-acceleration A = S⁻¹ (f − C V₀ − K X₀) + Σₖ S⁻¹aₖ gₖ with the constant S = M + hγ C + h²β' K,
+acceleration A = S⁻¹ (f − C V₀ − K X₀) + Σₖ S⁻¹lₖ gₖ with the constant S = M + hγ C + h²β' K,
 so the unknowns reduce to the k point forces, u = u₀ + h²β' Z g and w = w₀ + (hγ Z + h²β' Z̃) g
 with Z = L S⁻¹ Lᵀ, Z̃ = L̃ S⁻¹ Lᵀ (L, L̃ the rows lₖ, l̃ₖ). The journal springs have linear
 laws, so each step eliminates them exactly (their forces are an affine function of the
