@@ -250,8 +250,7 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
         # the elastic accelerations, in each step (the peak moved by 8e-10 more, bench_mbs.py's
         # scenario, 10.6-11.2 against 11.2-11.6 µs a step alternated in one process)
         solved_damping=np.ascontiguousarray(solved_damping, dtype=np.float32),
-        stiffness_rows=solved_stiffness.indptr.astype(np.int64), stiffness_columns=solved_stiffness.indices.astype(np.int64),
-        stiffness_values=solved_stiffness.data.astype(float),
+        solved_stiffness=_stiffness_parts(solved_stiffness),
         unbalance=unbalance, unbalance_solved=np.ascontiguousarray(to_step(S_inv @ unbalance.T).T),
         piece_vectors=vectors, piece_shapes=np.ascontiguousarray(elastic_pieces @ transform),
         piece_solved=np.ascontiguousarray(to_step(solved_pieces).T), piece_gram=np.ascontiguousarray(vectors.T @ solved_pieces),
@@ -272,7 +271,7 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
 
 
 def _step_coordinates(S_inv: np.ndarray, C: np.ndarray, K: np.ndarray, e: slice):
-    """(T (m, m), T⁻¹S⁻¹C T (n, n), T⁻¹S⁻¹K T as CSR): the elastic coordinates q = T p in which the
+    """(T (m, m), T⁻¹S⁻¹C T (n, n), T⁻¹S⁻¹K T (n, n)): the elastic coordinates q = T p in which the
     step's stiffness part S⁻¹K is block diagonal on the elastic block (real blocks of one or two,
     from its eigenvectors), so the free response's stiffness product costs O(n) instead of n².
 
@@ -302,7 +301,37 @@ def _step_coordinates(S_inv: np.ndarray, C: np.ndarray, K: np.ndarray, e: slice)
     # the elastic block's computed similarity differs from the blocks by the eigen solve's
     # rounding (about 1e-15 of its largest entry here); the blocks are what the step uses
     stiffness[e, e] = blocks
-    return transform, similar(S_inv @ C), scipy.sparse.csr_matrix(stiffness)
+    return transform, similar(S_inv @ C), stiffness
+
+
+#: a row or column of the step's stiffness part with more non-zeros than this is stored dense
+DENSE_LINE = 16
+
+
+def _stiffness_parts(W: np.ndarray) -> tuple:
+    """T⁻¹S⁻¹K T (n, n) as :func:`mbs.rolling_kernels._free_response` takes it: (band (3, n) of its
+    sub-, main and super-diagonal, the dense rows' indices and values (r, n), the dense columns'
+    indices and values (c, n), and the rest as CSR). The elastic blocks of one or two lie in the
+    band; the rigid rotation's and the axial journal springs' couplings with the elastic
+    coordinates make a few dense rows (r_y, φ) and columns, 129 entries each here, which as CSR
+    cost 1.3 µs a step of the free response's 2.3 (the dense part: 0.9)."""
+    W = np.array(W, dtype=float, copy=True)
+    n = W.shape[0]
+    dense_rows = np.flatnonzero(np.count_nonzero(W, axis=1) > DENSE_LINE)
+    row_values = W[dense_rows].copy()
+    W[dense_rows] = 0.0
+    dense_columns = np.flatnonzero(np.count_nonzero(W, axis=0) > DENSE_LINE)
+    column_values = np.ascontiguousarray(W[:, dense_columns].T)
+    W[:, dense_columns] = 0.0
+    band = np.zeros((3, n))
+    band[0, 1:], band[1], band[2, :-1] = np.diag(W, -1), np.diag(W), np.diag(W, 1)
+    rows = np.arange(n)
+    W[rows, rows] = 0.0
+    W[rows[1:], rows[:-1]] = 0.0
+    W[rows[:-1], rows[1:]] = 0.0
+    rest = scipy.sparse.csr_matrix(W)
+    return (band, dense_rows.astype(np.int64), row_values, dense_columns.astype(np.int64), column_values,
+            rest.indptr.astype(np.int64), rest.indices.astype(np.int64), rest.data.astype(float))
 
 
 def _padded_rows(A: np.ndarray, line: int = 64) -> np.ndarray:
@@ -470,8 +499,7 @@ def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, ch
         out_c, out_j = np.zeros((size, nc, 10)), np.zeros((size, nj, 3))
         records, its, status = advance(
             steps, every, done, h, coefficients, x, v, vdot, accel, g, lin.omega,
-            lin.psi0, m, d["solved_force"], damping, d["stiffness_rows"], d["stiffness_columns"],
-            d["stiffness_values"], d["unbalance_solved"],
+            lin.psi0, m, d["solved_force"], damping, d["solved_stiffness"], d["unbalance_solved"],
             d["piece_shapes"], d["piece_solved"], d["piece_gram"], d["ring_theta"], d["ring_geometry"], d["rail_index"],
             d["journal_points"], d["contact"], d["defect_v"], d["defect_d"],
             d["irr_v"], d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"],

@@ -514,13 +514,18 @@ def _matvec(A, x, out, accumulate):
 
 
 @njit(cache=True, fastmath=True)
-def _free_response(damping, stiffness_rows, stiffness_columns, stiffness_values, predicted, velocities, out):
-    """out = S⁻¹C V₀ + S⁻¹K X₀ for ``predicted`` = [V₀, X₀] (2n,): the damping part a dense (n, c)
-    product in the precision of ``damping`` (V₀ rounded into ``velocities`` (c,) of that dtype; the
-    c − n columns past n are zero padding, which keeps each row on whole cache lines), four rows
-    at a time, so that each pass over V₀ serves four rows; the stiffness part sparse (CSR: row
-    pointers, columns, values) and in float64, as the coordinates make it
-    (:func:`mbs.linear_rolling.linearise`: blocks of one or two on the elastic coordinates)."""
+def _free_response(damping, stiffness, predicted, velocities, out):
+    """out = S⁻¹C V₀ + S⁻¹K X₀ for ``predicted`` = [V₀, X₀] (2n,).
+
+    The damping part is a dense (n, c) product in the precision of ``damping`` (V₀ rounded into
+    ``velocities`` (c,) of that dtype; the c − n columns past n are zero padding, which keeps each
+    row on whole cache lines), four rows at a time, so that each pass over V₀ serves four rows.
+    The stiffness part, in float64, is as the step's coordinates make it
+    (:func:`mbs.linear_rolling.linearise`): ``stiffness`` = (band (3, n): the sub-, main and
+    super-diagonal of its blocks of one or two on the elastic coordinates; the few dense rows'
+    indices and values (r, n); the few dense columns' indices and values (c, n); and the rest as
+    CSR row pointers, columns and values)."""
+    band, dense_rows, row_values, dense_columns, column_values, rest_rows, rest_columns, rest_values = stiffness
     n, cols = damping.shape
     for j in range(n):
         velocities[j] = predicted[j]
@@ -541,10 +546,24 @@ def _free_response(damping, stiffness_rows, stiffness_columns, stiffness_values,
         for j in range(cols):
             acc += damping[row, j] * velocities[j]
         out[row] = acc
+    out[0] += band[1, 0] * predicted[n] + band[2, 0] * predicted[n + 1]
+    for row in range(1, n - 1):
+        out[row] += band[0, row] * predicted[n + row - 1] + band[1, row] * predicted[n + row] \
+            + band[2, row] * predicted[n + row + 1]
+    out[n - 1] += band[0, n - 1] * predicted[2 * n - 2] + band[1, n - 1] * predicted[2 * n - 1]
+    for c in range(dense_columns.size):
+        value = predicted[n + dense_columns[c]]
+        for row in range(n):
+            out[row] += column_values[c, row] * value
+    for r in range(dense_rows.size):
+        acc64 = 0.0
+        for j in range(n):
+            acc64 += row_values[r, j] * predicted[n + j]
+        out[dense_rows[r]] += acc64
     for row in range(n):
         acc64 = 0.0
-        for k in range(stiffness_rows[row], stiffness_rows[row + 1]):
-            acc64 += stiffness_values[k] * predicted[n + stiffness_columns[k]]
+        for k in range(rest_rows[row], rest_rows[row + 1]):
+            acc64 += rest_values[k] * predicted[n + rest_columns[k]]
         out[row] += acc64
 
 
@@ -644,14 +663,14 @@ def _add_point_forces(A, C, g, ids, piece_solved):
 
 @njit(cache=True)
 def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, accel, g, omega, psi0, m,
-            solved_force, solved_damping, stiffness_rows, stiffness_columns, stiffness_values,
-            unbalance_solved, piece_shapes, piece_solved, piece_gram,
+            solved_force, solved_damping, solved_stiffness, unbalance_solved, piece_shapes, piece_solved, piece_gram,
             ring_theta, ring_geometry, rail_index, journal_points, contact, defect_v, defect_d, irr_v, irr_d,
             irr_grid, creep, creep_on, speed, journal, anchor_velocity, rtol, max_iter,
             out_t, out_x, out_v, out_contact, out_journal, peak):
     """Advance ``n_steps`` steps of h (s) from t = first_step h, in place on x, v, v̇, a and g; record
-    every ``record_every``-th step into the out arrays (from row 0). ``solved_response`` (n, 2n) is
-    [S⁻¹C  S⁻¹K] (float32 or float64), ``piece_solved`` (pieces, n) holds S⁻¹ E_p and
+    every ``record_every``-th step into the out arrays (from row 0). ``solved_damping`` (n, c) and
+    ``solved_stiffness`` are S⁻¹C and S⁻¹K as :func:`_free_response` takes them, ``piece_solved``
+    (pieces, n) holds S⁻¹ E_p and
     ``piece_gram`` (pieces, pieces) E_pᵀ S⁻¹ E_q for every piece, so a step gathers what its active
     pieces need instead of forming S⁻¹ Lᵀ. Returns (records, Newton iterations, status): status 0,
     or the step (1-based) whose Newton iteration failed.
@@ -701,7 +720,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
         psi_nominal = psi0 + omega * t
         psi = psi_nominal + predicted[n + 4]
         # A0 = S⁻¹ (f₀ + f_u − C V₀ − K X₀), f_u the unbalance Ω² A c_radial turning with the body
-        _free_response(solved_damping, stiffness_rows, stiffness_columns, stiffness_values, predicted, velocities, A0)
+        _free_response(solved_damping, solved_stiffness, predicted, velocities, A0)
         cu, su = np.cos(psi), np.sin(psi)
         for j in range(n):
             A0[j] = solved_force[j] - A0[j] + cu * unbalance_solved[0, j] + su * unbalance_solved[1, j]
