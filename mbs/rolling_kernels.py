@@ -91,6 +91,7 @@ def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN):
     if load <= 0.0:
         return
     root = np.cbrt(load)  # N^(2/3) as a cube root squared rather than a general power
+    per_load = 1.0 / load  # (the reciprocals once: the law runs twice a step per wheel)
     shear_ab = creep[0] * root * root  # G a b
     area = shear_ab / creep[6]  # a b
     f11 = shear_ab * creep[1]
@@ -101,12 +102,12 @@ def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN):
     l1 = -f22 * xi1 - f23 * xi2
     l2 = f23 * xi1 - f33 * xi2
     # dℓ/dN
-    d0 = (2.0 / 3.0) * l0 / load
-    d1 = (-(2.0 / 3.0) * f22 * xi1 - f23 * xi2) / load
-    d2 = (f23 * xi1 - (4.0 / 3.0) * f33 * xi2) / load
-    resultant = np.hypot(l0, l1)
-    limit = creep[5] * load
-    u = resultant / limit
+    d0 = (2.0 / 3.0) * l0 * per_load
+    d1 = (-(2.0 / 3.0) * f22 * xi1 - f23 * xi2) * per_load
+    d2 = (f23 * xi1 - (4.0 / 3.0) * f33 * xi2) * per_load
+    resultant = np.sqrt(l0 * l0 + l1 * l1)  # (forces of kN: no overflow for hypot to guard)
+    per_limit = 1.0 / (creep[5] * load)
+    u = resultant * per_limit
     K = ((-f11, 0.0, 0.0), (0.0, -f22, -f23), (0.0, f23, -f33))  # dℓ/dξ
     if u < 1e-12:
         T[0], T[1], T[2] = l0, l1, l2
@@ -116,20 +117,22 @@ def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN):
         dN[0], dN[1], dN[2] = d0, d1, d2
         return
     if u < 3.0:
-        sat = u - u * u / 3.0 + u ** 3 / 27.0
+        sat = u - u * u / 3.0 + u * u * u / 27.0
         slope = 1.0 - 2.0 * u / 3.0 + u * u / 9.0
     else:
         sat, slope = 1.0, 0.0
-    eps = sat / u
-    deps_du = (slope * u - sat) / (u * u)
+    per_u = 1.0 / u
+    eps = sat * per_u
+    deps_du = (slope * u - sat) * per_u * per_u
     # ε by ξ: dε/dξ = dε/du du/dF dF/dξ, du/dF = 1/(μN)
-    dF = ((l0 * K[0][0] + l1 * K[1][0]) / resultant, (l0 * K[0][1] + l1 * K[1][1]) / resultant,
-          (l0 * K[0][2] + l1 * K[1][2]) / resultant)
+    per_resultant = 1.0 / resultant
+    dF = ((l0 * K[0][0] + l1 * K[1][0]) * per_resultant, (l0 * K[0][1] + l1 * K[1][1]) * per_resultant,
+          (l0 * K[0][2] + l1 * K[1][2]) * per_resultant)
     lin = (l0, l1, l2)
     for i in range(3):
         for j in range(3):
-            dT[i, j] = eps * K[i][j] + lin[i] * deps_du * dF[j] / limit
-    du_dN = ((l0 * d0 + l1 * d1) / resultant) / limit - u / load
+            dT[i, j] = eps * K[i][j] + lin[i] * deps_du * dF[j] * per_limit
+    du_dN = (l0 * d0 + l1 * d1) * per_resultant * per_limit - u * per_load
     deriv = (d0, d1, d2)
     for i in range(3):
         T[i] = eps * lin[i]
@@ -453,14 +456,15 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
         readings[ci, 2] = theta
         readings[ci, 3] = u[rx]
         if creep_on and N > 0.0:  # as the full model: no creepages where the wheel is off the rail
-            xi0, xi1, xi2 = w[rx] / speed, w[ry] / speed, w[rs] / speed
+            per_speed = 1.0 / speed
+            xi0, xi1, xi2 = w[rx] * per_speed, w[ry] * per_speed, w[rs] * per_speed
             creep_forces_into(N, xi0, xi1, xi2, creep[ci], T, dT, dTdN)
             rows = (rx, ry, rs)
             for a in range(3):
                 g[rows[a]] += T[a]
                 for b in range(3):
                     Gu[rows[a], reads[b]] += dTdN[a] * dN[b]
-                    Gw[rows[a], rows[b]] += dT[a, b] / speed
+                    Gw[rows[a], rows[b]] += dT[a, b] * per_speed
                 readings[ci, 7 + a] = T[a]
             readings[ci, 4], readings[ci, 5], readings[ci, 6] = xi0, xi1, xi2
 
