@@ -653,16 +653,29 @@ def _solve_factored(LU, b):
 
 
 @njit(cache=True, fastmath=True)
-def _add_point_forces(A, C, g, ids, piece_solved):
-    """A += S⁻¹ (Σₖ lₖ gₖ) = Σ_p (Cᵀ g)_p S⁻¹ E_p over the active pieces."""
-    for p in range(ids.size):
-        weight = 0.0
-        for row in range(g.size):
-            weight += C[row, p] * g[row]
-        if weight != 0.0:
-            solved = piece_solved[ids[p]]
-            for j in range(A.size):
-                A[j] += weight * solved[j]
+def _add_point_forces(A, C, g, ids, piece_solved, weights):
+    """A += S⁻¹ (Σₖ lₖ gₖ) = Σ_p (Cᵀ g)_p S⁻¹ E_p over the active pieces (``weights`` (a,) scratch),
+    four pieces a pass over A (one pass a piece read and wrote A 24 times: 0.8 µs)."""
+    k, a = C.shape
+    for p in range(a):
+        weights[p] = 0.0
+    for row in range(k):
+        gr = g[row]
+        for p in range(a):
+            weights[p] += C[row, p] * gr
+    n = A.size
+    p = 0
+    while p + 4 <= a:
+        w0, w1, w2, w3 = weights[p], weights[p + 1], weights[p + 2], weights[p + 3]
+        s0, s1, s2, s3 = piece_solved[ids[p]], piece_solved[ids[p + 1]], piece_solved[ids[p + 2]], piece_solved[ids[p + 3]]
+        for j in range(n):
+            A[j] += w0 * s0[j] + w1 * s1[j] + w2 * s2[j] + w3 * s3[j]
+        p += 4
+    while p < a:
+        w0, s0 = weights[p], piece_solved[ids[p]]
+        for j in range(n):
+            A[j] += w0 * s0[j]
+        p += 1
 
 
 @njit(cache=True)
@@ -701,7 +714,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     ids = np.zeros(a, dtype=np.int64)
     C, Ct = np.zeros((k, a)), np.zeros((k, a))
     w_const, thetas, levers = np.zeros(k), np.zeros(nc), np.zeros((nj, 3))
-    eX, eA, eV = np.zeros(a), np.zeros(a), np.zeros(a)
+    eX, eA, eV, weights = np.zeros(a), np.zeros(a), np.zeros(a), np.zeros(a)
     H, HT, Zu, Zw = np.zeros((a, k)), np.zeros((k, a)), np.zeros((k, k)), np.zeros((k, k))
     GT, gathered = np.zeros((a, a)), np.full(a, -1, dtype=np.int64)  # G_a transposed
     g_back, history = np.zeros((2, kn)), 0  # the contacts' forces of the last two steps
@@ -818,7 +831,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
                 break
         if not converged:
             return records, iterations, step
-        _add_point_forces(A0, C, g, ids, piece_solved)
+        _add_point_forces(A0, C, g, ids, piece_solved, weights)
         for j in range(n):
             x[j] = predicted[n + j] + cx * A0[j]
             v[j] = predicted[j] + cv * A0[j]
