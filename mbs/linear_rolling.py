@@ -313,8 +313,8 @@ def _stiffness_parts(W: np.ndarray) -> tuple:
     sub-, main and super-diagonal, the dense rows' indices and values (r, n), the dense columns'
     indices and values (c, n), and the rest as CSR). The elastic blocks of one or two lie in the
     band; the rigid rotation's and the axial journal springs' couplings with the elastic
-    coordinates make a few dense rows (r_y, φ) and columns, 129 entries each here, which as CSR
-    cost 1.3 µs a step of the free response's 2.3 (the dense part: 0.9)."""
+    coordinates make a few dense rows (r_y, φ) and columns, 129 entries each here: as CSR, 1080
+    entries, they took 1.3 µs of the free response's 2.3 timed alone (the dense part 0.9)."""
     W = np.array(W, dtype=float, copy=True)
     n = W.shape[0]
     dense_rows = np.flatnonzero(np.count_nonzero(W, axis=1) > DENSE_LINE)
