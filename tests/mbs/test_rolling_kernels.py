@@ -106,3 +106,60 @@ def test_journal_rows_are_their_laws():
                     - damping * (w[rows] - anchor_velocity[components]) + preload)
         assert np.allclose(g[rows], expected, rtol=1e-12)
         assert np.allclose(np.diag(Gu[rows, rows]), -stiffness) and np.allclose(np.diag(Gw[rows, rows]), -damping)
+
+
+def test_free_response_is_the_two_products():
+    """The free response S⁻¹C V₀ + S⁻¹K X₀ with the stiffness part split into band, dense rows,
+    dense columns and the rest, and the damping part's rows padded to cache lines: the products
+    of the matrices as they were (float64 damping to 1e-13; float32 to its rounding)."""
+    from mbs.linear_rolling import _padded_rows, _stiffness_parts
+    from mbs.rolling_kernels import _free_response
+
+    rng = np.random.default_rng(7)
+    n = 37
+    W = np.zeros((n, n))
+    W[np.arange(n), np.arange(n)] = rng.standard_normal(n)
+    W[np.arange(1, n), np.arange(n - 1)] = rng.standard_normal(n - 1)  # blocks of two, and more
+    W[np.arange(n - 1), np.arange(1, n)] = rng.standard_normal(n - 1)
+    W[[2, 5]] = rng.standard_normal((2, n))  # dense rows
+    W[:, [9]] = rng.standard_normal((n, 1))  # a dense column
+    W[20, 3], W[30, 11] = 1.5, -0.7  # the rest
+    parts = _stiffness_parts(W)
+    band, dense_rows, _, dense_columns, _, rest_rows, _, _ = parts
+    assert list(dense_rows) == [2, 5] and list(dense_columns) == [9] and rest_rows[-1] == 2
+    D = rng.standard_normal((n, n))
+    predicted = rng.standard_normal(2 * n)
+    expected = D @ predicted[:n] + W @ predicted[n:]
+    for dtype, tol in ((np.float64, 1e-13), (np.float32, 1e-6)):
+        damping = _padded_rows(D.astype(dtype))
+        assert damping.ctypes.data % 64 == 0 and damping.shape[1] * damping.itemsize % 64 == 0
+        assert np.array_equal(damping[:, :n], D.astype(dtype)) and not damping[:, n:].any()
+        out = np.zeros(n)
+        _free_response(damping, parts, predicted, np.zeros(damping.shape[1], dtype), out)
+        assert np.abs(out - expected).max() <= tol * np.abs(D).sum(axis=1).max() * np.abs(predicted).max() * 10
+
+
+def test_step_coordinates_make_the_stiffness_part_block_diagonal():
+    """The elastic block of T⁻¹S⁻¹K T is made of blocks of one or two (the eigenvectors of a
+    gyroscopic-like S⁻¹K), T⁻¹S⁻¹C T is the similar matrix; a defective S⁻¹K (a Jordan block)
+    keeps T = I."""
+    from mbs.linear_rolling import _step_coordinates
+
+    rng = np.random.default_rng(3)
+    n, e = 12, slice(2, 10)
+    K = np.diag(rng.uniform(1.0, 5.0, n))
+    skew = rng.standard_normal((n, n))
+    C = 0.3 * (skew - skew.T)
+    S = np.eye(n) + 0.1 * C + 0.01 * K
+    S_inv = np.linalg.inv(S)
+    T, damping, stiffness = _step_coordinates(S_inv, C, K, e)
+    full = np.eye(n)
+    full[e, e] = T
+    assert np.allclose(stiffness, np.linalg.solve(full, S_inv @ K @ full), atol=1e-12)
+    assert np.allclose(damping, np.linalg.solve(full, S_inv @ C @ full), atol=1e-12)
+    block = stiffness[e, e]
+    assert not np.triu(block, 2).any() and not np.tril(block, -2).any()
+    jordan = np.eye(n)
+    jordan[3, 4] = 1.0  # S⁻¹K = a Jordan block on the elastic coordinates
+    T, _, stiffness = _step_coordinates(np.eye(n), np.zeros((n, n)), jordan, e)
+    assert np.array_equal(T, np.eye(8)) and np.array_equal(stiffness, jordan)
