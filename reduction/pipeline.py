@@ -311,6 +311,9 @@ def reduce_model(
     try:
         extra_loads = None if harmonic is None else Tt @ harmonic
         fe_modes = None
+        # the full model's deflection at each interface DOF under its own unit load, where the
+        # attachment modes solve for it anyway: the static check then solves only its other loads
+        own_deflections: dict[int, float] = {}
         if options.method == "irm":
             with step("free-free modes", progress):
                 fe_modes = _free_modes_to(model.K, model.M, R, options.n_modes, options.fmax_hz, solver, progress,
@@ -332,6 +335,9 @@ def reduce_model(
                     # 32 loads at a time: the solve's temporaries, some six blocks of that width
                     # beside the factor, were 3 GB of the peak with all 66 of a wheelset at 958 k DOF
                     relief.solve(F, out=Phi[:, 6 + shapes.shape[1]:], chunk=min(options.rhs_block, ATTACHMENT_CHUNK))
+                    dofs = model.all_interface_dofs
+                    own = Phi[dofs, 6 + shapes.shape[1] + np.arange(dofs.size)]
+                    own_deflections = dict(zip(dofs.tolist(), own.tolist()))
                 else:
                     shift = (0.5 * (2 * np.pi * fe_modes.frequencies_hz[0]) ** 2
                              if options.frequency_response == "auto" else float(options.frequency_response))
@@ -380,7 +386,7 @@ def reduce_model(
                 check = frequency_check(fe_modes.frequencies_hz[:n_check], fe_modes.shapes[:, :n_check], basis,
                                         model.M, options.threshold_pct, fe_labels)
         with step("static checks", progress):
-            static = _static_checks(basis, relief, model, mesh, rings)
+            static = _static_checks(basis, relief, model, mesh, rings, own_deflections)
         u_centrifugal = None
         if options.rotating:
             with step("centrifugal displacement", progress):
@@ -484,8 +490,11 @@ class _LabelPoints:
                            self.mass, n_rigid)
 
 
-def _static_checks(basis, relief, model: CoupledModel, mesh: Mesh, rings: list[TreadRing]) -> list[StaticPair]:
-    """Every master DOF under its own unit load, and a radial load between two ring nodes per ring."""
+def _static_checks(basis, relief, model: CoupledModel, mesh: Mesh, rings: list[TreadRing],
+                   own_deflections: dict[int, float] | None = None) -> list[StaticPair]:
+    """Every master DOF under its own unit load, and a radial load between two ring nodes per ring;
+    ``own_deflections`` (DOF: the full model's deflection there under its own unit load, from the
+    attachment modes' solves) are not solved again."""
     nq = model.K.shape[0]
     names, dofs = [], []
     for itf in model.interfaces:
@@ -501,4 +510,7 @@ def _static_checks(basis, relief, model: CoupledModel, mesh: Mesh, rings: list[T
         names.append(f"{r.name} radial between nodes")
     if F.shape[1] == 0:
         return []
-    return static_check(basis, relief, F, F, names)
+    own = own_deflections or {}
+    known = [own.get(int(d), np.nan) for d in (np.concatenate(dofs) if dofs else [])]
+    known += [np.nan] * (F.shape[1] - len(known))
+    return static_check(basis, relief, F, F, names, np.array(known))

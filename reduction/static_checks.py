@@ -48,7 +48,8 @@ def reduced_static(basis: ReducedBasis, F: np.ndarray) -> np.ndarray:
 
 
 def static_check(
-    basis: ReducedBasis, relief: InertiaRelief, loads: np.ndarray, readout: np.ndarray, names: list[str]
+    basis: ReducedBasis, relief: InertiaRelief, loads: np.ndarray, readout: np.ndarray, names: list[str],
+    known: np.ndarray | None = None,
 ) -> list[StaticPair]:
     """Deflection readout_k^T u under load k, full against reduced.
 
@@ -56,10 +57,15 @@ def static_check(
     ----------
     loads, readout : ndarray (nq, k)
         Load k and the (work-conjugate) displacement it is measured by, in the coupled DOFs.
+    known : ndarray (k,), optional
+        Full-model deflections already solved for (NaN where not): those loads are not solved again.
     """
-    full = relief.solve(loads)
+    d_full = np.full(loads.shape[1], np.nan) if known is None else np.array(known, dtype=float)
+    todo = np.flatnonzero(np.isnan(d_full))
+    if todo.size:
+        full = relief.solve(loads[:, todo])
+        d_full[todo] = np.einsum("ik,ik->k", readout[:, todo], full)
     red = reduced_static(basis, loads)
-    d_full = np.einsum("ik,ik->k", readout, full)
     d_red = np.einsum("ik,ik->k", readout, red)
     return [StaticPair(n, float(a), float(b)) for n, a, b in zip(names, d_full, d_red)]
 

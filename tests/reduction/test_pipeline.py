@@ -68,3 +68,24 @@ def test_a_kept_model_and_a_full_field_keep_the_stiffness(monkeypatch):
 def test_a_list_of_other_than_one_model_is_refused():
     with pytest.raises(ValueError, match="list of one"):
         reduce_model([], STEEL, OPTIONS)
+
+
+def test_the_static_check_takes_the_attachment_solves_for_the_interface_loads(monkeypatch):
+    """The full model's deflection at each interface DOF under its own unit load comes from the
+    attachment modes' solves (irm) instead of a second solve: the same figures as solving again."""
+    from reduction import pipeline
+
+    original = pipeline._static_checks
+    seen = {}
+
+    def both(basis, relief, model, mesh, rings, own_deflections=None):
+        seen["own"] = dict(own_deflections or {})
+        seen["fresh"] = original(basis, relief, model, mesh, rings)
+        return original(basis, relief, model, mesh, rings, own_deflections)
+
+    monkeypatch.setattr(pipeline, "_static_checks", both)
+    body = reduce_model(_model(), STEEL, OPTIONS)
+    assert len(seen["own"]) == 6 and len(body.static) == 6
+    for reused, fresh in zip(body.static, seen["fresh"]):
+        assert reused.name == fresh.name and reused.reduced == fresh.reduced
+        assert reused.full == pytest.approx(fresh.full, rel=1e-10)
