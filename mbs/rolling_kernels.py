@@ -192,8 +192,8 @@ def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journ
     position y, radius R and node count.
 
     Slots: 0-5 the unit vectors of r and φ, then one per wheel for its rail coordinate, then per
-    wheel the body components x, y, z of the two ring nodes around θ_c, then per journal its
-    three components. The levers (ring_geometry's y, journal_points) are from the reference point
+    wheel the body components x, y, z of the two ring nodes around θ_c, then per journal the body
+    components x and z of its shape. The levers (ring_geometry's y, journal_points) are from the reference point
     of r, and φ's roll and yaw are of the turning frame (see the end)."""
     nc = ring_theta.shape[0]
     r = ring_theta.shape[1]
@@ -628,8 +628,8 @@ def _solve_columns(J, B):
 def _solve_small(J, b):
     """x with J x = b (b (k,)) as :func:`_solve_columns` (the same guard, no pivoting), J and b
     overwritten (J by its L U, for :func:`_solve_factored`); (x, False) for a singular J. Written
-    for one right-hand side: Newton's solve, twice a step, took 1100 cycles through the general
-    one and its loop over the columns of B."""
+    for one right-hand side: Newton's solve took 1100 cycles through the general one and its loop
+    over the columns of B."""
     if not _factor(J):
         return b, False
     return _solve_factored(J, b), True
@@ -788,10 +788,10 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
                          speed, law, Gu, Gw, readings, T, dT, dTdN)
             if it == 1:
                 # the second iteration with the first's factor of J (a chord step): the first
-                # correction moved the law derivatives by parts in 1e4 (the Hertz stiffness by
-                # half the relative change of the normal force), so this step's remaining error
-                # is that much of its correction, far inside the test below; a rate that says
-                # otherwise goes on with Newton's own matrix
+                # correction barely moves the law derivatives, so the second converges as Newton's
+                # would (2.0018 iterations a step either way in bench_mbs.py's scenario, the peak
+                # force moved by 1.7e-13); the test below judges it as any iteration, and a third
+                # one forms Newton's own matrix again
                 for i in range(kn):
                     dg[i] = law[i] - g[i]
                 _solve_factored(J, dg)
