@@ -1,27 +1,46 @@
-"""Wheel–rail normal contact (non-linear Hertz) and the co-running track.
+"""Wheel–rail normal contact (non-linear Hertz), the conical tread and its flange, and the
+co-running track.
 
-The contact point of a wheel is fixed in space under the axle: in the body it is the point of the
-tread ring now at the bottom, at body angle θ_c where d = Aᵀ(0, 0, −1) points, θ_c = atan2(d_x, d_z).
-It moves round the tread as the wheelset turns, so its elastic shape is interpolated along the
-ring at θ_c (linearly in angle between the stored ring nodes, as the body file says a contact force
-is shared; the tread-harmonic attachment modes of the reduction carry the local flexibility).
+All of it is measured in the track frame (t, l, n) of :mod:`mbs.track` at the contact: along the
+track, to the left in the track plane, and up from it (on a straight track without cant, the
+inertial x, y, z). The contact point of a wheel is where the track's downward normal points: in
+the body it is the point of the tread ring at body angle θ_c where d = Aᵀ(−n) points,
+θ_c = atan2(d_x, d_z). It moves round the tread as the wheelset turns, so its elastic shape is
+interpolated along the ring at θ_c (linearly in angle between the stored ring nodes, as the body
+file says a contact force is shared; the tread-harmonic attachment modes of the reduction carry
+the local flexibility).
 
-Wheel surface height at the contact: z_w = [r + A (x_c + Φ_c q)]_z − Δr(θ_c), with x_c the
-rolling circle's point at θ_c and Δr the defect's radius deviation. Rail top:
-z_r = −R + η(x) (+ the rail mass' displacement on a track model), R the ring radius (the undeformed
-wheelset centred at the origin just touches it). Penetration δ = z_r − z_w, and the normal force
-N = C_H δ^{3/2} for δ > 0, else 0 (contact lost). The contact is the potential V = (2/5) C_H δ^{5/2},
-so its generalised force is −N ∂δ/∂pose, and its Newton stiffness N' (∂δ)(∂δ)ᵀ.
+The rail lies at the lateral offset ``ring.y`` from the centreline, its top one ring radius R
+below it. The wheel's lateral shift from its rail is Δ = (p − c)·l − ring.y (p the ring point,
+c the centreline point), and on a conical tread (λ = tan γ, the equivalent conicity) the wheel
+touches the rail on the circle of radius R + σλΔ (σ = +1 for the left wheel, −1 for the right):
+the wheel that moves towards its flange (which runs inside the rail) rolls on a larger circle.
+Wheel surface height at the contact: h_w = (p − c)·n − Δr(θ_c) − σλΔ, with Δr the defect's radius
+deviation; rail top: h_r = −R + η(s) (+ the rail mass' displacement on a track model), η the
+vertical irregularity at the arc length s. Penetration δ = h_r − h_w, and the normal force's
+component along n is N = C_H δ^{3/2} for δ > 0, else 0 (contact lost). The contact is the
+potential V = (2/5) C_H δ^{5/2}, so its generalised force is −N ∂δ/∂pose, the force N (n − σλ l)
+on the wheel (normal to the cone), and its Newton stiffness N' (∂δ)(∂δ)ᵀ.
 
-Tangential contact (optional, :class:`~mbs.creep.CreepLaw`): the contact plane is horizontal,
-its normal +z (from the rail into the wheel). The creepages are the velocity of the wheel's
-material point at the contact over the rolling speed V, ξx = ṗ_x / V and ξy = ṗ_y / V (the rail
-does not move along the track or sideways), and the spin φ = (A ω)_z / V, the wheel's inertial
-angular velocity about the normal. The forces Fx, Fy act at that material point (generalised
-force Lᵀ F, so they also load the elastic coordinates, among them the axle's torsion), the spin
-moment Mz on the rigid rotation. With ξ = S v / V, S the rows of L and of A for those three
-velocities, the generalised force is Sᵀ (Fx, Fy, Mz) (its power is F · S v) and its velocity
-derivative Sᵀ J S / V, J the law's derivative by the creepages; the dependence on N enters through ∂δ/∂pose.
+Flange contact (optional): when σΔ exceeds the flangeway clearance c, the rail's gauge face
+pushes the wheel back along −σ l with k (σΔ − c), k the lateral stiffness of the rail against the
+flange. The flange is a lateral spring only: no flange creep forces and no load on the flange's
+own contact angle (a conical tread with a deadband flange, the simplified profile of Garg and
+Dukkipati's *Dynamics of railway vehicle systems*, 1984).
+
+Tangential contact (optional, :class:`~mbs.creep.CreepLaw`): the contact plane is the cone's,
+turned about t by γ: its lateral axis l_c = (l + σλ n)/√(1+λ²) and its normal
+n_c = (n − σλ l)/√(1+λ²). The creepages are the velocity w of the wheel's material point at the
+contact over the rolling speed V, ξx = w·t / V and ξy = w·l_c / V (the rails do not move along the
+track or sideways), and the spin φ = (A ω)·n_c / V, the wheel's inertial angular velocity about
+the normal (on the cone it carries the conicity spin −σλΩ/√(1+λ²)). The contact point lies
+e = σλΔ below the ring point, so w = L v + (A ω) × (−e n). The forces Fx, Fy act at that material
+point (generalised force Sᵀ F, so they also load the elastic coordinates, among them the axle's
+torsion), the spin moment Mz on the rigid rotation; the law takes the normal load on the cone's
+plane, N √(1+λ²). With ξ = S v / V, S the rows of w and of A for those three velocities, the
+generalised force is Sᵀ (Fx, Fy, Mz) (its power is F · S v) and its velocity derivative
+Sᵀ J S / V, J the law's derivative by the creepages; the dependence on N enters through
+∂δ/∂pose, that of ξx on the rolling radius through ∂Δ/∂pose.
 """
 
 from __future__ import annotations
@@ -37,6 +56,7 @@ from .floating_frame import State
 from .model import BodyModel, point_jacobian
 from .rolling_kernels import ring_weights
 from .rotation import skew
+from .track import Alignment, TrackFrame
 
 
 def hertz_constant_seed004(radius: float) -> float:
@@ -54,8 +74,10 @@ def linearised_hertz_stiffness(c_h: float, load: float) -> float:
 @dataclass(frozen=True, eq=False)
 class ContactReading:
     """What one contact did at one instant: normal force N (N), penetration δ (m), body angle θ_c
-    (rad) and longitudinal position x (m) of the contact point; with a creep law, the creepages
-    (ξx, ξy, φ) (-, -, 1/m) and the tangential forces (Fx, Fy, Mz) (N, N, N m) on the wheel."""
+    (rad) and position x (m, arc length along the track) of the contact point; with a creep law,
+    the creepages (ξx, ξy, φ) (-, -, 1/m) and the tangential forces (Fx, Fy, Mz) (N, N, N m) on
+    the wheel, in the contact plane; the wheel's lateral shift Δ (m, to the left) from its rail
+    and the flange force (N, ≥ 0) pushing it back."""
 
     force: float
     penetration: float
@@ -63,18 +85,23 @@ class ContactReading:
     x: float
     creepages: tuple[float, float, float] = (0.0, 0.0, 0.0)
     tangential: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    lateral: float = 0.0
+    flange: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
 class ContactGeometry:
-    """Penetration δ (m), its gradient ∂δ/∂pose (n,), the body angle θ_c (rad), the longitudinal
-    position x (m) and the Jacobian L (3, n) of the wheel's material point at the contact."""
+    """Penetration δ (m), its gradient ∂δ/∂pose (n,), the body angle θ_c (rad), the arc length x
+    (m) of the contact along the track, the Jacobian L (3, n) of the wheel's material point at the
+    contact, the track frame there and the wheel's lateral shift Δ (m, to the left) from its rail."""
 
     penetration: float
     gradient: np.ndarray
     theta: float
     x: float
     jacobian: np.ndarray
+    frame: TrackFrame
+    lateral: float
 
 
 class WheelRailContact:
@@ -97,12 +124,26 @@ class WheelRailContact:
         Tangential contact law, or None for a frictionless contact.
     speed
         Rolling speed V (m/s) that the creepages are divided by; needed with ``creep``.
+    alignment
+        The track's centreline (straight by default); the rail lies at the ring's lateral
+        position ``ring.y`` from it.
+    conicity
+        λ = tan γ of the conical tread (0: cylindrical).
+    flange
+        (clearance (m), stiffness (N/m)) of the flange contact, or None for none.
     """
 
     def __init__(self, ring: Ring, c_h: float | None = None, defect: Defect | None = None,
                  irregularity: TrackIrregularity | None = None, rail_index: int | None = None,
-                 creep: CreepLaw | None = None, speed: float = 0.0) -> None:
+                 creep: CreepLaw | None = None, speed: float = 0.0, alignment: Alignment | None = None,
+                 conicity: float = 0.0, flange: tuple[float, float] | None = None) -> None:
         self.ring = ring
+        self.alignment = Alignment() if alignment is None else alignment
+        if not conicity >= 0.0:
+            raise ValueError(f"conicity must be non-negative, got {conicity!r}")
+        self.conicity = float(conicity)
+        self.side = 1.0 if ring.y >= 0.0 else -1.0  # σ: +1 the left wheel, −1 the right one
+        self.flange = None if flange is None else (float(flange[0]), float(flange[1]))
         self.c_h = hertz_constant_seed004(ring.radius) if c_h is None else float(c_h)
         self.defect = defect
         self.irregularity = irregularity
@@ -117,7 +158,10 @@ class WheelRailContact:
     def geometry(self, model: BodyModel, state: State) -> ContactGeometry:
         """The contact's geometry at the state."""
         A = state.rotation
-        d = A.T @ np.array([0.0, 0.0, -1.0])
+        align = self.alignment
+        # the ring point nearest the rail: where the track's downward normal points in the body
+        down = -align.locate(state.r).normal
+        d = A.T @ down
         theta = float(np.arctan2(d[0], d[2]))
         a, b, wa, wb = ring_weights(self.ring.theta, theta)
         shape = wa * self.ring.shapes[a] + wb * self.ring.shapes[b]  # (3, m)
@@ -125,47 +169,84 @@ class WheelRailContact:
         x_c = np.array([R * np.sin(theta), self.ring.y, R * np.cos(theta)])
         p = state.r + A @ (x_c + shape @ state.q)
         L = point_jacobian(model, state, x_c, shape)
+        frame = align.locate(p)
+        t_, l_, n_ = frame.tangent, frame.lateral, frame.normal
+        offset = p - frame.origin
+        lateral = float(offset @ l_) - self.ring.y  # the wheel's shift from its rail, m
+        height = float(offset @ n_)
         dr, dr_dtheta = self.defect.radius_deviation(theta) if self.defect is not None else (0.0, 0.0)
-        eta, deta_dx = self.irregularity.profile(float(p[0])) if self.irregularity is not None else (0.0, 0.0)
+        eta, deta_ds = self.irregularity.profile(frame.s) if self.irregularity is not None else (0.0, 0.0)
         z_rail = -R + eta + self._rail_offset
         nb = model.frame.n
-        grad = -L[2] + deta_dx * L[0]
+        # on the cone the tread radius at the rail is R + σλΔ (σ = +1 left wheel, Δ the shift to
+        # the left): the wheel that moves towards its flange rolls on a larger circle
+        cone = self.side * self.conicity
+        grad = -(n_ @ L) + cone * (l_ @ L) + deta_ds * (t_ @ L)
         if self.rail_index is not None:
             z_rail += state.z[self.rail_index]
             grad[nb + self.rail_index] += 1.0
-        penetration = z_rail - (p[2] - dr)
+        penetration = z_rail - (height - dr - cone * lateral)
         # θ_c moves when the body turns: δd = d × δθ, so dθ_c = (d_z δd_x − d_x δd_z)/(d_x² + d_z²)
         dd = skew(d).T  # row i: d × e_i
         dtheta = (d[2] * dd[:, 0] - d[0] * dd[:, 2]) / max(d[0] ** 2 + d[2] ** 2, 1e-300)
         grad[3:6] += dr_dtheta * dtheta
-        return ContactGeometry(penetration, grad, theta, float(p[0]), L)
+        return ContactGeometry(penetration, grad, theta, frame.s, L, frame, lateral)
 
     def evaluate(self, model: BodyModel, t: float, state: State):
         g = self.geometry(model, state)
         delta, grad = g.penetration, g.gradient
+        f = np.zeros(model.n)
+        dfdx = None
+        flange = 0.0
+        if self.flange is not None:
+            clearance, k_flange = self.flange
+            excess = self.side * g.lateral - clearance
+            if excess > 0.0:  # the flange against the rail's gauge face pushes the wheel back
+                flange = k_flange * excess
+                B = g.frame.lateral @ g.jacobian  # (n,) the point's lateral motion
+                f += -self.side * flange * B
+                dfdx = -k_flange * np.outer(B, B)
         if delta <= 0.0:
-            self.last = ContactReading(0.0, delta, g.theta, g.x)
-            return np.zeros(model.n), None, None
+            self.last = ContactReading(0.0, delta, g.theta, g.x, lateral=g.lateral, flange=flange)
+            return f, None, dfdx
         root = np.sqrt(delta)
         N = self.c_h * delta * root
         stiffness = 1.5 * self.c_h * root
-        f = -N * grad
-        dfdx = -stiffness * np.outer(grad, grad)
+        f += -N * grad
+        normal_stiffness = -stiffness * np.outer(grad, grad)
+        dfdx = normal_stiffness if dfdx is None else dfdx + normal_stiffness
         if self.creep is None:
-            self.last = ContactReading(N, delta, g.theta, g.x)
+            self.last = ContactReading(N, delta, g.theta, g.x, lateral=g.lateral, flange=flange)
             return f, None, dfdx
         V = self.speed
+        A = state.rotation
+        t_, l_, n_ = g.frame.tangent, g.frame.lateral, g.frame.normal
+        # the contact plane of the cone: turned about t by the cone angle, tan γ = λ
+        lam = self.side * self.conicity
+        cos_g = 1.0 / np.sqrt(1.0 + self.conicity ** 2)
+        l_c, n_c = cos_g * (l_ + lam * n_), cos_g * (n_ - lam * l_)
         S = np.zeros((3, model.n))
-        S[:2] = g.jacobian[:2]
-        S[2, 3:6] = state.rotation[2]  # (A ω)_z
+        S[0] = t_ @ g.jacobian
+        S[1] = l_c @ g.jacobian
+        S[2, 3:6] = n_c @ A  # (A ω)·n_c
+        # the contact on the cone lies e = σλΔ below the ring point: its velocity adds (Aω) × (−e n)
+        e = lam * g.lateral
+        if e:
+            S[0, 3:6] += e * (np.cross(t_, n_) @ A)
+            S[1, 3:6] += e * (np.cross(l_c, n_) @ A)
         creepages = S @ state.velocity / V
-        tangential, dF = self.creep.forces(N, creepages)
+        load = N / cos_g  # the normal load on the cone's plane (N is its component along n)
+        tangential, dF = self.creep.forces(load, creepages)
         f += S.T @ tangential  # the power F · (S v)
         dfdv = S.T @ dF @ S / V
-        # the creep forces follow N
-        dF_dN = self.creep.load_derivative(N, creepages)
-        dfdx += np.outer(S.T @ dF_dN, stiffness * grad)
-        self.last = ContactReading(N, delta, g.theta, g.x, tuple(creepages), tuple(tangential))
+        # the creep forces follow N, and ξx follows the rolling radius
+        dF_dN = self.creep.load_derivative(load, creepages)
+        dfdx += np.outer(S.T @ dF_dN, stiffness / cos_g * grad)
+        if e or lam:
+            dxi = np.zeros((3, model.n))
+            dxi[0] = lam * float(np.cross(t_, n_) @ (A @ state.omega)) / V * (l_ @ g.jacobian)
+            dfdx += S.T @ dF @ dxi
+        self.last = ContactReading(N, delta, g.theta, g.x, tuple(creepages), tuple(tangential), g.lateral, flange)
         return f, dfdv, dfdx
 
     def force_by_rail_height(self, model: BodyModel, t: float, state: State, step: float = 1e-9) -> np.ndarray:

@@ -32,7 +32,9 @@ turn. Terms kept, all taken from the same body file and kernel as the full model
 
 Dropped: terms of second order in (q, φ, φ̇) (the q-dependence of the inertia and of the
 couplings), the products of inertia, and the curvatures of the irregularity and the defects in
-the Newton matrix (not in the residual). ``tests/mbs/test_wheelset_run.py`` compares the two
+the Newton matrix (not in the residual). Not modelled: curves and conical treads (refused; the
+full model runs them) and the flange contact (the wheels of a straight, cylindrical run stay
+micrometres from their rails' centre, far inside the flangeway clearance). ``tests/mbs/test_wheelset_run.py`` compares the two
 models on the same flat impact.
 """
 
@@ -87,6 +89,12 @@ def _spin_angle(state: State) -> float:
 def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
     """The model of ``wm`` (a :class:`mbs.simulate.WheelsetModel`) linearised about the steady
     rolling ``state`` (from :func:`mbs.simulate.steady_rolling`)."""
+    if not wm.alignment.straight:
+        raise InputError("the linear model rolls on straight track only; curving runs with model = \"full\"",
+                         scenario.source, "curve")
+    if any(c.conicity for c in wm.contacts):
+        raise InputError("the linear model has cylindrical treads only; a conical tread runs with model = \"full\"",
+                         scenario.source, "contact.conicity")
     frame = wm.model.frame
     body = frame.body
     m = frame.m

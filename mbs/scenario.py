@@ -30,6 +30,13 @@ rail_head_radius = 0.3  # m, transverse radius of the rail head (UIC 60: 0.3 m)
 wheel_profile_radius = 0.0   # m, transverse radius of the tread, 0 for a straight (conical) tread
 young = 2.1e11          # Pa, wheel and rail steel
 poisson = 0.28
+conicity = 0.0          # tan of the tread's cone angle (equivalent conicity), 0 for a cylindrical tread
+flange_clearance = 0.0075   # m, lateral play of a centred wheel to flange contact; "none": no flange
+flange_stiffness = 4.0e7    # N/m, lateral stiffness of the rail against the flange
+
+[curve]                 # optional: the track is a circular curve from the start (steady curving)
+radius = 600.0          # m, > 0 curving to the left, < 0 to the right
+cant_mm = 100.0         # mm, outer rail raised over a 1500 mm base
 
 [track]
 model = "co-running"    # or "rigid"
@@ -65,13 +72,16 @@ from typing import Any
 from wheelflex.errors import InputError
 
 from .contact import TrackParameters
+from .track import cant_angle
 
 _KNOWN = {
     "run": {"duration", "step", "rho_inf", "output_every", "modes", "stiffening", "step_control", "tolerance",
             "model"},
     "vehicle": {"speed_kmh", "axle_load_kn", "traction_torque_knm", "torque_at"},
     "suspension": {"stiffness", "damping"},
-    "contact": {"hertz", "creep", "friction", "rail_head_radius", "wheel_profile_radius", "young", "poisson"},
+    "contact": {"hertz", "creep", "friction", "rail_head_radius", "wheel_profile_radius", "young", "poisson",
+                "conicity", "flange_clearance", "flange_stiffness"},
+    "curve": {"radius", "cant_mm"},
     "track": {"model", "rail_mass", "pad_stiffness", "pad_damping", "sleeper_mass", "ballast_stiffness",
               "ballast_damping"},
     "irregularity": {"seed", "scale", "shortest", "longest"},
@@ -116,6 +126,11 @@ class Scenario:
     wheel_profile_radius: float = 0.0  # 0: a straight tread
     young: float = 2.1e11
     poisson: float = 0.28
+    conicity: float = 0.0
+    flange_clearance: float | None = 0.0075  # m; None: no flange contact
+    flange_stiffness: float = 4.0e7  # N/m
+    curve_radius: float = math.inf  # m, signed (> 0 to the left); inf: straight track
+    cant: float = 0.0  # rad
     traction_torque: float = 0.0  # N m
     torque_at: tuple[str, ...] = ()  # interfaces the torque acts at, shared equally; () the rigid rotation
     track: str = "rigid"
@@ -227,6 +242,37 @@ def read_scenario(path: str | Path) -> Scenario:
     poisson = _number(source, "contact.poisson", contact.get("poisson", 0.28), positive=False, minimum=0.0)
     if poisson > 0.5:
         raise InputError(f"must be in [0, 0.5] (Kalker's table), got {poisson}", source, "contact.poisson")
+    conicity = _number(source, "contact.conicity", contact.get("conicity", 0.0), positive=False, minimum=0.0)
+    if conicity > 0.5:
+        raise InputError(f"must be at most 0.5 (a cone angle of 27 degrees), got {conicity}", source, "contact.conicity")
+    clearance_value = contact.get("flange_clearance", 0.0075)
+    clearance = None if clearance_value == "none" else _number(source, "contact.flange_clearance", clearance_value)
+    flange_stiffness = _number(source, "contact.flange_stiffness", contact.get("flange_stiffness", 4.0e7))
+    curve = data.get("curve", {})
+    radius, cant = math.inf, 0.0
+    if "curve" in data:
+        if "radius" not in curve:
+            raise InputError("missing", source, "curve.radius")
+        radius = _number(source, "curve.radius", curve["radius"], positive=False)
+        if abs(radius) < 50.0:
+            raise InputError(f"|radius| must be at least 50 m (tighter is a tram or a depot, not a curve this "
+                             f"wheel-rail model is for), got {radius:g}", source, "curve.radius")
+        cant_mm = _number(source, "curve.cant_mm", curve.get("cant_mm", 0.0), positive=False, minimum=0.0)
+        if cant_mm > 200.0:
+            raise InputError(f"must be at most 200 mm (EN 13803 allows 180 mm on ballasted track), got {cant_mm:g}",
+                             source, "curve.cant_mm")
+        cant = cant_angle(cant_mm * 1e-3)
+        if k[0] <= 0:
+            # the creep forces of a curve (spin creepage above all) take energy: a wheelset that
+            # nothing pushes along the track slows down, and there is no steady curving
+            raise InputError("must be positive along x on a curve: the bogie frame has to push the wheelset round it",
+                             source, "suspension.stiffness")
+    if model_kind == "linear" and "curve" in data:
+        raise InputError("the linear model rolls on straight track only; curving runs with model = \"full\"", source,
+                         "curve")
+    if model_kind == "linear" and conicity:
+        raise InputError("the linear model has cylindrical treads only; a conical tread runs with model = \"full\"",
+                         source, "contact.conicity")
     torque = _number(source, "vehicle.traction_torque_knm", vehicle.get("traction_torque_knm", 0.0),
                      positive=False) * 1e3
     torque_at = vehicle.get("torque_at", [])
@@ -285,4 +331,6 @@ def read_scenario(path: str | Path) -> Scenario:
                     output_every=every, modes=modes, stiffening=stiffening, step_control=step_control,
                     tolerance=tolerance, model=model_kind, suspension_stiffness=k, suspension_damping=c,
                     hertz=hertz, creep=creep, friction=friction, rail_head_radius=rail_head,
-                    wheel_profile_radius=profile, young=young, poisson=poisson, traction_torque=torque, torque_at=tuple(torque_at), track=model, track_parameters=params, irregularity=irregularity, defects=tuple(defects), fatigue=fatigue)
+                    wheel_profile_radius=profile, young=young, poisson=poisson, conicity=conicity,
+                    flange_clearance=clearance, flange_stiffness=flange_stiffness, curve_radius=radius, cant=cant,
+                    traction_torque=torque, torque_at=tuple(torque_at), track=model, track_parameters=params, irregularity=irregularity, defects=tuple(defects), fatigue=fatigue)

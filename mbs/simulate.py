@@ -31,6 +31,7 @@ from .floating_frame import FloatingFrame, State
 from .integrator import GeneralizedAlpha, StepControl, adaptive_step, initial_acceleration, step
 from .model import BodyModel, BodyTorque, Gravity, PointSpringDamper
 from .scenario import Scenario
+from .track import Alignment, BogieSpringDamper
 
 GRAVITY = 9.81
 
@@ -46,6 +47,7 @@ class WheelsetModel:
     wheel_names: tuple[str, ...]
     journal_names: tuple[str, ...]
     rolling_radius: float
+    alignment: Alignment = Alignment()
 
 
 def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
@@ -62,12 +64,18 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
         raise InputError(f"{scenario.axle_load / 1e3:g} kN is less than the wheelset's own weight "
                          f"({body.mass * GRAVITY / 1e3:.3g} kN)", scenario.source, "vehicle.axle_load_kn")
     V = scenario.speed
+    alignment = Alignment(scenario.curve_radius, scenario.cant)
     suspension = []
     for name in journals:
         point = body.interface(name)
-        suspension.append(PointSpringDamper(point.x, point.translation, scenario.suspension_stiffness,
-                                            scenario.suspension_damping, anchor=tuple(point.x),
-                                            anchor_velocity=(V, 0.0, 0.0), preload=(0.0, 0.0, -journal_load)))
+        if alignment.straight:
+            suspension.append(PointSpringDamper(point.x, point.translation, scenario.suspension_stiffness,
+                                                scenario.suspension_damping, anchor=tuple(point.x),
+                                                anchor_velocity=(V, 0.0, 0.0), preload=(0.0, 0.0, -journal_load)))
+        else:
+            suspension.append(BogieSpringDamper(point.x, point.translation, scenario.suspension_stiffness,
+                                                scenario.suspension_damping, alignment, V, anchor=tuple(point.x),
+                                                preload=journal_preload(alignment, V, journal_load)))
     ring_names = {r.name for r in body.rings}
     for d in scenario.defects:
         if d.wheel not in ring_names:
@@ -106,13 +114,28 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
         creep = None
         if scenario.creep and V > 0:
             creep = CreepLaw(curvature_x, curvature_y, scenario.friction, scenario.young, scenario.poisson)
-        contacts.append(WheelRailContact(ring, c_h, defect, irregularity, rail, creep, V))
+        flange = None if scenario.flange_clearance is None else (scenario.flange_clearance, scenario.flange_stiffness)
+        contacts.append(WheelRailContact(ring, c_h, defect, irregularity, rail, creep, V, alignment, scenario.conicity,
+                                         flange))
     if scenario.traction_torque or scenario.torque_at:  # names checked even with no torque yet
         elements += _torques(body, scenario)
     elements += contacts
     model = BodyModel(frame, elements, masses)
     radius = float(np.mean([r.radius for r in body.rings]))
-    return WheelsetModel(model, tuple(contacts), tuple(suspension), tuple(r.name for r in body.rings), tuple(journals), radius)
+    return WheelsetModel(model, tuple(contacts), tuple(suspension), tuple(r.name for r in body.rings), tuple(journals),
+                         radius, alignment)
+
+
+def journal_preload(alignment: Alignment, speed: float, journal_load: float) -> tuple[float, float, float]:
+    """(3,) N along the track frame's axes (t, l, n): what the vehicle above puts on one journal.
+    Its share of the axle load, m = journal_load / g, pushes along the apparent gravity of the
+    curve, m (g − a_c) with a_c = κV² l₀ the centripetal acceleration, so the cant deficiency
+    V²/R − g tan φ loads the wheelset sideways as the car body would (its own inertia comes
+    from the body's mass). On a straight track: (0, 0, −journal_load)."""
+    frame = alignment.frame_at(0.0)
+    share = journal_load / GRAVITY
+    force = share * (np.array([0.0, 0.0, -GRAVITY]) - alignment.centripetal(0.0, speed))
+    return tuple(float(c) for c in frame.axes.T @ force)
 
 
 def _torques(body: Body, scenario: Scenario) -> list[BodyTorque]:
@@ -202,11 +225,20 @@ def static_equilibrium(wm: WheelsetModel, speed: float = 0.0, turned: float = 0.
 
 def settle_suspension(wm: WheelsetModel, state: State) -> WheelsetModel:
     """The model with the suspension anchors moved to where the journals sit in ``state``, so the
-    bogie frame stands at its own static position and the springs carry the journal loads only."""
+    bogie frame stands at its own static position and the springs carry the journal loads only.
+    On a curve the bogie frame follows the centreline, so only the anchors' heights move: the
+    springs along and across the track take the wheelset's attack angle and lateral shift."""
     moved = []
     for spring in wm.suspension:
         p = wm.model.frame.point_position(state, spring.x, spring.shape)
-        moved.append(dataclasses.replace(spring, anchor=tuple(p)))
+        if isinstance(spring, BogieSpringDamper):
+            # the bogie frame runs on the centreline: its journal points stay at their nominal
+            # offsets along and across the track, and settle in height only
+            s0, y, _ = spring.anchor
+            height = spring.alignment.frame_at(s0).local(p)[2]
+            moved.append(dataclasses.replace(spring, anchor=(s0, y, float(height))))
+        else:
+            moved.append(dataclasses.replace(spring, anchor=tuple(p)))
     by_id = {id(old): new for old, new in zip(wm.suspension, moved)}
     elements = [by_id.get(id(e), e) for e in wm.model.elements]
     model = BodyModel(wm.model.frame, elements, wm.model.other_masses)
@@ -269,10 +301,13 @@ class ResultWriter:
     ``contact/theta`` (k, wheels) rad, body angle of the contact point; ``contact/x`` (k, wheels) m;
     with creep forces ``contact/creepage`` (k, wheels, 3) (ξx, ξy, φ in -, -, 1/m) and
     ``contact/tangential_force`` (k, wheels, 3) (Fx, Fy in N, Mz in N m) on the wheel;
-    ``journal_force`` (k, journals, 3) N, the suspension force on the wheelset. Datasets with no
-    columns (q of a rigid wheelset, z of a rigid track) are left out."""
+    ``journal_force`` (k, journals, 3) N, the suspension force on the wheelset; with
+    ``lateral`` (the full model), ``contact/lateral_offset`` (k, wheels) m, the wheel's shift to
+    the left from its rail, and ``contact/flange_force`` (k, wheels) N. Datasets with no columns
+    (q of a rigid wheelset, z of a rigid track) are left out."""
 
-    def __init__(self, target: str | Path, wm: WheelsetModel, attrs: dict, block: int = 256) -> None:
+    def __init__(self, target: str | Path, wm: WheelsetModel, attrs: dict, block: int = 256,
+                 lateral: bool = True) -> None:
         self.target = os.fspath(target)
         self.partial = self.target + ".partial"
         folder = os.path.dirname(os.path.abspath(self.target))
@@ -292,6 +327,8 @@ class ResultWriter:
                   "contact/theta": (w,), "contact/x": (w,), "journal_force": (j, 3)}
         if any(c.creep is not None for c in wm.contacts):
             shapes.update({"contact/creepage": (w, 3), "contact/tangential_force": (w, 3)})
+        if lateral:
+            shapes.update({"contact/lateral_offset": (w,), "contact/flange_force": (w,)})
         # no empty datasets: a rigid track moves nothing else, a rigid wheelset has no q
         shapes = {name: shape for name, shape in shapes.items() if 0 not in shape}
         f.create_group("contact", track_order=True)
@@ -312,6 +349,8 @@ class ResultWriter:
                "contact/theta": [r.theta for r in readings], "contact/x": [r.x for r in readings],
                "contact/creepage": [r.creepages for r in readings],
                "contact/tangential_force": [r.tangential for r in readings],
+               "contact/lateral_offset": [r.lateral for r in readings],
+               "contact/flange_force": [r.flange for r in readings],
                "journal_force": [s.evaluate(wm.model, t, state)[0][:3] for s in wm.suspension]}
         for name, rows in self.buffer.items():
             rows.append(row[name])
@@ -405,7 +444,7 @@ def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: S
     x, v = linear_rolling.coordinates(lin, state)
     writer = None
     if output is not None:
-        writer = ResultWriter(output, wm, _attributes(body, scenario))
+        writer = ResultWriter(output, wm, _attributes(body, scenario), lateral=False)
         writer.add_samples(linear_rolling.first_sample(lin, x, v))
     n = scenario.n_steps
 
@@ -430,7 +469,12 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
     Newton iterations) and, with ``output``, writes the results file."""
     wm = build_model(body, scenario)
     check_step(wm, scenario)
-    wm, state = steady_rolling(wm, scenario.speed)
+    if wm.alignment.straight:
+        wm, state = steady_rolling(wm, scenario.speed)
+    else:
+        from .curving import steady_curving
+
+        wm, state = steady_curving(wm, scenario.speed)
     for c in wm.contacts:  # the static readings
         c.evaluate(wm.model, 0.0, state)
     static_forces = [c.last.force for c in wm.contacts]

@@ -165,6 +165,10 @@ def _run_frf(args: argparse.Namespace) -> int:
 
     freqs = parse_grid(args.freqs, "--freqs", "frequencies", "Hz", lowest_allowed=False, lists=False, at_least=2)
     scenario = read_scenario(args.scenario)
+    if scenario.curve_radius != float("inf"):
+        # steady curving is a motion (its frame turns), not a state to linearise about as it stands
+        raise InputError("the FRF linearises about steady rolling on straight track; leave out [curve]",
+                         scenario.source, "curve")
     body = load_body(args.body, scenario.modes)
     wm, state = steady_rolling(build_model(body, scenario), scenario.speed)
     names = list(wm.wheel_names)

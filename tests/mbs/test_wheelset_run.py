@@ -383,7 +383,10 @@ def test_linear_model_matches_the_full_model_on_a_flat_impact(body, tmp_path):
     (full, full_path), (linear, linear_path) = results["full"], results["linear"]
     assert linear["model"] == "linear" and linear["steps"] == full["steps"]
     with h5py.File(full_path) as f, h5py.File(linear_path) as g:
-        assert g.attrs["complete"] and set(g) == set(f) and set(g["contact"]) == set(f["contact"])
+        # the linear model has no lateral geometry: no lateral shifts or flange forces
+        assert g.attrs["complete"] and set(g) == set(f)
+        assert set(f["contact"]) - set(g["contact"]) == {"lateral_offset", "flange_force"}
+        assert set(g["contact"]) < set(f["contact"])
         assert np.array_equal(f["time"][:], g["time"][:])
         N_full, N_lin = f["contact/normal_force"][:], g["contact/normal_force"][:]
         q_full, q_lin = f["q"][:], g["q"][:]
