@@ -56,7 +56,7 @@ from .floating_frame import State
 from .model import BodyModel, point_jacobian
 from .rolling_kernels import ring_weights
 from .rotation import skew
-from .track import Alignment, TrackFrame
+from .track import INERTIAL_AXES, Alignment, TrackFrame
 
 
 def hertz_constant_seed004(radius: float) -> float:
@@ -93,7 +93,8 @@ class ContactReading:
 class ContactGeometry:
     """Penetration δ (m), its gradient ∂δ/∂pose (n,), the body angle θ_c (rad), the arc length x
     (m) of the contact along the track, the Jacobian L (3, n) of the wheel's material point at the
-    contact, the track frame there and the wheel's lateral shift Δ (m, to the left) from its rail."""
+    contact, the track frame there, the wheel's lateral shift Δ (m, to the left) from its rail and
+    the point's Jacobian along the track frame's axes (3, n), Tᵀ L."""
 
     penetration: float
     gradient: np.ndarray
@@ -102,6 +103,7 @@ class ContactGeometry:
     jacobian: np.ndarray
     frame: TrackFrame
     lateral: float
+    track_jacobian: np.ndarray
 
 
 class WheelRailContact:
@@ -170,10 +172,13 @@ class WheelRailContact:
         p = state.r + A @ (x_c + shape @ state.q)
         L = point_jacobian(model, state, x_c, shape)
         frame = align.locate(p)
-        t_, l_, n_ = frame.tangent, frame.lateral, frame.normal
-        offset = p - frame.origin
-        lateral = float(offset @ l_) - self.ring.y  # the wheel's shift from its rail, m
-        height = float(offset @ n_)
+        if frame.axes is INERTIAL_AXES:  # straight: the track's axes are the inertial ones
+            B, offset = L, p - frame.origin
+        else:
+            B = frame.axes.T @ L  # (3, n): the point's motion along the track's t, l, n
+            offset = frame.axes.T @ (p - frame.origin)
+        lateral = float(offset[1]) - self.ring.y  # the wheel's shift from its rail, m
+        height = float(offset[2])
         dr, dr_dtheta = self.defect.radius_deviation(theta) if self.defect is not None else (0.0, 0.0)
         eta, deta_ds = self.irregularity.profile(frame.s) if self.irregularity is not None else (0.0, 0.0)
         z_rail = -R + eta + self._rail_offset
@@ -181,7 +186,7 @@ class WheelRailContact:
         # on the cone the tread radius at the rail is R + σλΔ (σ = +1 left wheel, Δ the shift to
         # the left): the wheel that moves towards its flange rolls on a larger circle
         cone = self.side * self.conicity
-        grad = -(n_ @ L) + cone * (l_ @ L) + deta_ds * (t_ @ L)
+        grad = -B[2] + cone * B[1] + deta_ds * B[0]
         if self.rail_index is not None:
             z_rail += state.z[self.rail_index]
             grad[nb + self.rail_index] += 1.0
@@ -190,7 +195,7 @@ class WheelRailContact:
         dd = skew(d).T  # row i: d × e_i
         dtheta = (d[2] * dd[:, 0] - d[0] * dd[:, 2]) / max(d[0] ** 2 + d[2] ** 2, 1e-300)
         grad[3:6] += dr_dtheta * dtheta
-        return ContactGeometry(penetration, grad, theta, frame.s, L, frame, lateral)
+        return ContactGeometry(penetration, grad, theta, frame.s, L, frame, lateral, B)
 
     def evaluate(self, model: BodyModel, t: float, state: State):
         g = self.geometry(model, state)
@@ -203,7 +208,7 @@ class WheelRailContact:
             excess = self.side * g.lateral - clearance
             if excess > 0.0:  # the flange against the rail's gauge face pushes the wheel back
                 flange = k_flange * excess
-                B = g.frame.lateral @ g.jacobian  # (n,) the point's lateral motion
+                B = g.track_jacobian[1]  # (n,) the point's lateral motion
                 f += -self.side * flange * B
                 dfdx = -k_flange * np.outer(B, B)
         if delta <= 0.0:
@@ -223,11 +228,16 @@ class WheelRailContact:
         t_, l_, n_ = g.frame.tangent, g.frame.lateral, g.frame.normal
         # the contact plane of the cone: turned about t by the cone angle, tan γ = λ
         lam = self.side * self.conicity
-        cos_g = 1.0 / np.sqrt(1.0 + self.conicity ** 2)
-        l_c, n_c = cos_g * (l_ + lam * n_), cos_g * (n_ - lam * l_)
+        B = g.track_jacobian
         S = np.zeros((3, model.n))
-        S[0] = t_ @ g.jacobian
-        S[1] = l_c @ g.jacobian
+        S[0] = B[0]
+        if lam:
+            cos_g = 1.0 / np.sqrt(1.0 + lam * lam)
+            l_c, n_c = cos_g * (l_ + lam * n_), cos_g * (n_ - lam * l_)
+            S[1] = cos_g * (B[1] + lam * B[2])
+        else:
+            cos_g, l_c, n_c = 1.0, l_, n_
+            S[1] = B[1]
         S[2, 3:6] = n_c @ A  # (A ω)·n_c
         # the contact on the cone lies e = σλΔ below the ring point: its velocity adds (Aω) × (−e n)
         e = lam * g.lateral
@@ -244,7 +254,7 @@ class WheelRailContact:
         dfdx += np.outer(S.T @ dF_dN, stiffness / cos_g * grad)
         if e or lam:
             dxi = np.zeros((3, model.n))
-            dxi[0] = lam * float(np.cross(t_, n_) @ (A @ state.omega)) / V * (l_ @ g.jacobian)
+            dxi[0] = lam * float(np.cross(t_, n_) @ (A @ state.omega)) / V * B[1]
             dfdx += S.T @ dF @ dxi
         self.last = ContactReading(N, delta, g.theta, g.x, tuple(creepages), tuple(tangential), g.lateral, flange)
         return f, dfdv, dfdx

@@ -435,6 +435,20 @@ def _attributes(body: Body, scenario: Scenario) -> dict:
             "labels": json.dumps(list(body.labels))}
 
 
+def steady_curving_summary(wm: WheelsetModel, state: State, scenario: Scenario) -> dict:
+    """The steady curving state's figures, from the contacts' last readings: {"steady_curving":
+    {"attack_angle_rad", "lateral_offset_m" per wheel, "flange_force_n", "adhesion_used" (|F|/μN,
+    1 saturated)}}."""
+    frame = wm.alignment.locate(state.r)
+    load_factor = math.sqrt(1.0 + scenario.conicity ** 2)
+    adhesion = [math.hypot(*c.last.tangential[:2]) / (scenario.friction * c.last.force * load_factor)
+                if c.creep is not None and c.last.force > 0 else 0.0 for c in wm.contacts]
+    return {"steady_curving": {"attack_angle_rad": -float(state.rotation[:, 1] @ frame.tangent),
+                               "lateral_offset_m": [c.last.lateral for c in wm.contacts],
+                               "flange_force_n": [c.last.flange for c in wm.contacts],
+                               "adhesion_used": adhesion}}
+
+
 def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: State, static_forces: list[float],
                      output: str | Path | None, progress: Callable[[int, int], None] | None) -> dict:
     """:func:`simulate` with the model linearised about the steady rolling ``state``."""
@@ -478,6 +492,7 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
     for c in wm.contacts:  # the static readings
         c.evaluate(wm.model, 0.0, state)
     static_forces = [c.last.force for c in wm.contacts]
+    curving = {} if wm.alignment.straight else steady_curving_summary(wm, state, scenario)
     if scenario.model == "linear":
         return _simulate_linear(body, scenario, wm, state, static_forces, output, progress)
     scheme = GeneralizedAlpha(rho_inf=scenario.rho_inf, rtol=1e-8)
@@ -525,4 +540,4 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
                 break
     return {"static_force_n": static_forces, "peak_force_n": peak.tolist(), "steps": steps,
             "rejected_steps": rejected, "smallest_step_s": float(min(h_used)), "largest_step_s": float(max(h_used)),
-            "newton_iterations": iterations, "final_time_s": t, "wheels": list(wm.wheel_names)}
+            "newton_iterations": iterations, "final_time_s": t, "wheels": list(wm.wheel_names), **curving}

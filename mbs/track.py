@@ -35,23 +35,32 @@ from .model import point_jacobian
 CANT_BASE = 1.5
 
 E_Z = np.array([0.0, 0.0, 1.0])
+#: the axes of every frame of a straight track without cant, shared (so read-only)
+INERTIAL_AXES = np.eye(3)
+INERTIAL_AXES.flags.writeable = False
 
 
 @dataclass(frozen=True, eq=False)
 class TrackFrame:
-    """The track at arc length ``s`` (m): centreline point ``origin`` (3,) m and the unit axes
-    ``tangent``, ``lateral`` (to the left, in the track plane) and ``normal`` (up from the plane)."""
+    """The track at arc length ``s`` (m): centreline point ``origin`` (3,) m and ``axes`` (3, 3),
+    its columns the unit tangent, lateral (to the left, in the track plane) and normal (up from
+    the plane): track → inertial."""
 
     s: float
     origin: np.ndarray
-    tangent: np.ndarray
-    lateral: np.ndarray
-    normal: np.ndarray
+    axes: np.ndarray
 
     @property
-    def axes(self) -> np.ndarray:
-        """(3, 3) with the tangent, lateral and normal axes as columns: track → inertial."""
-        return np.column_stack([self.tangent, self.lateral, self.normal])
+    def tangent(self) -> np.ndarray:
+        return self.axes[:, 0]
+
+    @property
+    def lateral(self) -> np.ndarray:
+        return self.axes[:, 1]
+
+    @property
+    def normal(self) -> np.ndarray:
+        return self.axes[:, 2]
 
     def local(self, p: np.ndarray) -> np.ndarray:
         """(3,) the point p's offsets (along, lateral, normal) from the origin, m."""
@@ -105,6 +114,8 @@ class Alignment:
         k = self.curvature
         if k == 0.0:
             origin = np.array([s, 0.0, 0.0])
+            if self.cant == 0.0:  # the inertial axes (a contact asks twice a call)
+                return TrackFrame(float(s), origin, INERTIAL_AXES)
             tangent, horizontal = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
         else:
             a = k * s
@@ -115,7 +126,7 @@ class Alignment:
         cb, sb = math.cos(beta), math.sin(beta)
         lateral = cb * horizontal + sb * E_Z
         normal = cb * E_Z - sb * horizontal
-        return TrackFrame(float(s), origin, tangent, lateral, normal)
+        return TrackFrame(float(s), origin, np.column_stack([tangent, lateral, normal]))
 
     def locate(self, p: np.ndarray) -> TrackFrame:
         """The track frame at the arc length of the point p (3,) m (its foot on the centreline)."""

@@ -145,6 +145,12 @@ def _run_simulate(args: argparse.Namespace) -> int:
     print(f"steps     {summary['steps']}, {summary['newton_iterations'] / max(summary['steps'], 1):.2f} Newton iterations per step")
     for name, s0, peak in zip(summary["wheels"], summary["static_force_n"], summary["peak_force_n"]):
         print(f"contact   {name}: static {s0 / 1e3:.2f} kN, peak {peak / 1e3:.2f} kN")
+    if "steady_curving" in summary:
+        steady = summary["steady_curving"]
+        print(f"curve     R = {scenario.curve_radius:g} m, attack angle {steady['attack_angle_rad'] * 1e3:.3f} mrad at the start")
+        for name, shift, flange, used in zip(summary["wheels"], steady["lateral_offset_m"], steady["flange_force_n"],
+                                             steady["adhesion_used"]):
+            print(f"          {name}: shift {shift * 1e3:+.2f} mm, flange {flange / 1e3:.2f} kN, adhesion used {used:.2f}")
     print(f"results   {args.output}")
     if args.json:
         write_json(args.json, summary)

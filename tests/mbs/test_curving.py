@@ -4,6 +4,7 @@ wheelset), seed 004's saturated adhesion in a 100 m curve, the flange contact, a
 as an exact motion of the equations the runs integrate."""
 
 import dataclasses
+import json
 import math
 
 import h5py
@@ -273,8 +274,12 @@ def test_commands_on_a_curve(tmp_path, capsys):
     """``wheelflex simulate`` runs a curve; ``wheelflex frf`` refuses one (it linearises about a
     state, and steady curving is a motion) with the field named, writing nothing."""
     sc = scenario(tmp_path, radius=500.0, cant=80.0, kx=3.6e7, ky=4.8e6, friction=0.3, duration=0.001)
-    out = tmp_path / "r.h5"
-    assert main(["simulate", str(wheelset_file()), sc.source, "-o", str(out), "-q"]) == 0
+    out, summary = tmp_path / "r.h5", tmp_path / "r.json"
+    assert main(["simulate", str(wheelset_file()), sc.source, "-o", str(out), "-q", "--json", str(summary)]) == 0
+    steady = json.loads(summary.read_text())["steady_curving"]
+    assert all(-0.01 < shift < 0 for shift in steady["lateral_offset_m"]) and steady["flange_force_n"] == [0.0, 0.0]
+    assert all(0 < used < 1 for used in steady["adhesion_used"])
+    assert "curve     R = 500 m, attack angle" in capsys.readouterr().out
     with h5py.File(out) as f:
         assert f.attrs["complete"] and np.all(f["contact/lateral_offset"][:] < 0)
     capsys.readouterr()
