@@ -110,6 +110,8 @@ def steady_curving(wm: WheelsetModel, speed: float, step_angle: float = 1e-3) ->
     Returns the settled model and the state."""
     model = wm.model
     align = wm.alignment
+    if not align.uniform or align.straight:
+        raise ValueError("steady curving needs a curve from the start (no entry straight or transition)")
     frame = align.frame_at(0.0)
     # a first guess: the axle along the canted track's lateral axis, sunk onto the rails by the
     # Hertz deflection under the static wheel load
@@ -119,7 +121,7 @@ def steady_curving(wm: WheelsetModel, speed: float, step_angle: float = 1e-3) ->
     p0 = quaternion_about(np.array([1.0, 0.0, 0.0]), roll)
     nz = model.other_masses.size
     m = model.frame.m
-    state = State(-sink * frame.normal, p0, np.zeros(m), np.zeros(3), np.zeros(3), np.zeros(m), np.zeros(nz), np.zeros(nz))
+    state = State(frame.origin - sink * frame.normal, p0, np.zeros(m), np.zeros(3), np.zeros(3), np.zeros(m), np.zeros(nz), np.zeros(nz))
     spin = speed / wm.rolling_radius
     state, spin = curving_equilibrium(wm, state, speed, spin)
     for _ in range(2):

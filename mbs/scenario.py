@@ -34,9 +34,11 @@ conicity = 0.0          # tan of the tread's cone angle (equivalent conicity), 0
 flange_clearance = 0.0075   # m, lateral play of a centred wheel to flange contact; "none": no flange
 flange_stiffness = 4.0e7    # N/m, lateral stiffness of the rail against the flange
 
-[curve]                 # optional: the track is a circular curve from the start (steady curving)
+[curve]                 # optional: the track curves; from the start (the run starts in steady curving)
 radius = 600.0          # m, > 0 curving to the left, < 0 to the right
 cant_mm = 100.0         # mm, outer rail raised over a 1500 mm base
+entry = 0.0             # m of straight track first (the run then starts in steady rolling)
+transition = 0.0        # m of transition (clothoid) from the straight: curvature and cant grow linearly
 
 [track]
 model = "co-running"    # or "rigid"
@@ -81,7 +83,7 @@ _KNOWN = {
     "suspension": {"stiffness", "damping"},
     "contact": {"hertz", "creep", "friction", "rail_head_radius", "wheel_profile_radius", "young", "poisson",
                 "conicity", "flange_clearance", "flange_stiffness"},
-    "curve": {"radius", "cant_mm"},
+    "curve": {"radius", "cant_mm", "entry", "transition"},
     "track": {"model", "rail_mass", "pad_stiffness", "pad_damping", "sleeper_mass", "ballast_stiffness",
               "ballast_damping"},
     "irregularity": {"seed", "scale", "shortest", "longest"},
@@ -131,6 +133,8 @@ class Scenario:
     flange_stiffness: float = 4.0e7  # N/m
     curve_radius: float = math.inf  # m, signed (> 0 to the left); inf: straight track
     cant: float = 0.0  # rad
+    curve_entry: float = 0.0  # m of straight before the transition
+    transition: float = 0.0  # m of clothoid before the circular curve
     traction_torque: float = 0.0  # N m
     torque_at: tuple[str, ...] = ()  # interfaces the torque acts at, shared equally; () the rigid rotation
     track: str = "rigid"
@@ -249,7 +253,7 @@ def read_scenario(path: str | Path) -> Scenario:
     clearance = None if clearance_value == "none" else _number(source, "contact.flange_clearance", clearance_value)
     flange_stiffness = _number(source, "contact.flange_stiffness", contact.get("flange_stiffness", 4.0e7))
     curve = data.get("curve", {})
-    radius, cant = math.inf, 0.0
+    radius, cant, entry, transition = math.inf, 0.0, 0.0, 0.0
     if "curve" in data:
         if "radius" not in curve:
             raise InputError("missing", source, "curve.radius")
@@ -262,6 +266,8 @@ def read_scenario(path: str | Path) -> Scenario:
             raise InputError(f"must be at most 200 mm (EN 13803 allows 180 mm on ballasted track), got {cant_mm:g}",
                              source, "curve.cant_mm")
         cant = cant_angle(cant_mm * 1e-3)
+        entry = _number(source, "curve.entry", curve.get("entry", 0.0), positive=False, minimum=0.0)
+        transition = _number(source, "curve.transition", curve.get("transition", 0.0), positive=False, minimum=0.0)
         if k[0] <= 0:
             # the creep forces of a curve (spin creepage above all) take energy: a wheelset that
             # nothing pushes along the track slows down, and there is no steady curving
@@ -333,4 +339,5 @@ def read_scenario(path: str | Path) -> Scenario:
                     hertz=hertz, creep=creep, friction=friction, rail_head_radius=rail_head,
                     wheel_profile_radius=profile, young=young, poisson=poisson, conicity=conicity,
                     flange_clearance=clearance, flange_stiffness=flange_stiffness, curve_radius=radius, cant=cant,
+                    curve_entry=entry, transition=transition,
                     traction_torque=torque, torque_at=tuple(torque_at), track=model, track_parameters=params, irregularity=irregularity, defects=tuple(defects), fatigue=fatigue)

@@ -64,7 +64,8 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
         raise InputError(f"{scenario.axle_load / 1e3:g} kN is less than the wheelset's own weight "
                          f"({body.mass * GRAVITY / 1e3:.3g} kN)", scenario.source, "vehicle.axle_load_kn")
     V = scenario.speed
-    alignment = Alignment(scenario.curve_radius, scenario.cant)
+    alignment = Alignment(scenario.curve_radius, scenario.cant, scenario.curve_entry, scenario.transition,
+                          rail_depth=float(np.mean([r.radius for r in body.rings])))
     suspension = []
     for name in journals:
         point = body.interface(name)
@@ -75,7 +76,7 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
         else:
             suspension.append(BogieSpringDamper(point.x, point.translation, scenario.suspension_stiffness,
                                                 scenario.suspension_damping, alignment, V, anchor=tuple(point.x),
-                                                preload=journal_preload(alignment, V, journal_load)))
+                                                carried_mass=journal_load / GRAVITY, gravity=GRAVITY))
     ring_names = {r.name for r in body.rings}
     for d in scenario.defects:
         if d.wheel not in ring_names:
@@ -124,18 +125,6 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
     radius = float(np.mean([r.radius for r in body.rings]))
     return WheelsetModel(model, tuple(contacts), tuple(suspension), tuple(r.name for r in body.rings), tuple(journals),
                          radius, alignment)
-
-
-def journal_preload(alignment: Alignment, speed: float, journal_load: float) -> tuple[float, float, float]:
-    """(3,) N along the track frame's axes (t, l, n): what the vehicle above puts on one journal.
-    Its share of the axle load, m = journal_load / g, pushes along the apparent gravity of the
-    curve, m (g − a_c) with a_c = κV² l₀ the centripetal acceleration, so the cant deficiency
-    V²/R − g tan φ loads the wheelset sideways as the car body would (its own inertia comes
-    from the body's mass). On a straight track: (0, 0, −journal_load)."""
-    frame = alignment.frame_at(0.0)
-    share = journal_load / GRAVITY
-    force = share * (np.array([0.0, 0.0, -GRAVITY]) - alignment.centripetal(0.0, speed))
-    return tuple(float(c) for c in frame.axes.T @ force)
 
 
 def _torques(body: Body, scenario: Scenario) -> list[BodyTorque]:
@@ -483,7 +472,9 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
     Newton iterations) and, with ``output``, writes the results file."""
     wm = build_model(body, scenario)
     check_step(wm, scenario)
-    if wm.alignment.straight:
+    if not wm.alignment.uniform:  # the run starts on the straight before the curve
+        wm, state = steady_rolling(wm, scenario.speed)
+    elif wm.alignment.straight:
         wm, state = steady_rolling(wm, scenario.speed)
     else:
         from .curving import steady_curving
@@ -492,7 +483,7 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
     for c in wm.contacts:  # the static readings
         c.evaluate(wm.model, 0.0, state)
     static_forces = [c.last.force for c in wm.contacts]
-    curving = {} if wm.alignment.straight else steady_curving_summary(wm, state, scenario)
+    curving = steady_curving_summary(wm, state, scenario) if wm.alignment.uniform and not wm.alignment.straight else {}
     if scenario.model == "linear":
         return _simulate_linear(body, scenario, wm, state, static_forces, output, progress)
     scheme = GeneralizedAlpha(rho_inf=scenario.rho_inf, rtol=1e-8)

@@ -106,6 +106,42 @@ def test_track_frame_of_a_canted_curve():
     assert straight.straight and np.allclose(f.axes, np.eye(3)) and np.allclose(f.origin, [3.0, 0.0, 0.0])
 
 
+@pytest.mark.parametrize("radius, entry, transition", [(-300.0, 5.0, 40.0), (200.0, 3.0, 0.0), (500.0, 0.0, 25.0)])
+def test_track_frame_through_a_transition(radius, entry, transition):
+    """Straight, then a clothoid, then the circle: the centreline's derivative is the tangent
+    everywhere (so the pieces join without a kink), the curvature and cant grow linearly along the
+    transition, locating a point returns its arc length, and frame points move as the frame does
+    (central differences, away from the joints where the cant rate jumps)."""
+    cant, depth = cant_angle(0.1), 0.46
+    align = Alignment(radius, cant, entry, transition, rail_depth=depth)
+    assert not align.uniform and align.curve_start == entry + transition
+
+    def rail(s, side):
+        f = align.frame_at(s)
+        return f.origin - depth * f.normal + side * 0.75 * f.lateral
+
+    for s in np.linspace(-5.0, 150.0, 32):
+        f = align.frame_at(s)
+        h = 1e-5
+        # the rails' mid-point follows the planar curve, and the rails run along the track as the
+        # cant grows (turned about their mid-point, they do not swing sideways)
+        assert np.allclose((rail(s + h, 0) - rail(s - h, 0)) / (2 * h), f.tangent, atol=1e-8)
+        for side in (1, -1):
+            assert abs((rail(s + h, side) - rail(s - h, side)) @ f.lateral) / (2 * h) < 1e-8
+        point = f.origin + 0.7 * f.lateral - 0.3 * f.normal
+        assert align.locate(point).s == pytest.approx(s, abs=1e-8)
+        ramp = min(max((s - entry) / transition, 0.0), 1.0) if transition else float(s > entry)
+        assert align.curvature_at(s) == pytest.approx(ramp / radius, abs=1e-15)
+        assert math.asin(abs(f.lateral[2])) == pytest.approx(ramp * cant, abs=1e-12)
+        if min(abs(s - entry), abs(s - align.curve_start)) > 1e-3:
+            V, dt = 20.0, 1e-6
+            moved = [g.origin + 0.7 * g.lateral - 0.3 * g.normal for g in (align.frame_at(s + V * dt), align.frame_at(s - V * dt))]
+            assert np.allclose(align.point_velocity(f, point, V), (moved[0] - moved[1]) / (2 * dt), rtol=1e-6, atol=1e-6)
+    # on the circle the centre is where the curve's points are R from
+    for s in (align.curve_start + 1.0, align.curve_start + 80.0):
+        assert np.linalg.norm(rail(s, 0)[:2] - align.centre[:2]) == pytest.approx(abs(radius), rel=1e-12)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("radius, conicity", [(1000.0, 0.1), (-600.0, 0.2)])
 def test_a_free_wheelset_finds_the_pure_rolling_line(rigid, tmp_path, radius, conicity):
@@ -255,6 +291,14 @@ def test_a_curve_run_writes_the_lateral_results(rigid, tmp_path):
 def test_curve_scenario_fields(tmp_path):
     sc = scenario(tmp_path, radius=-450.0, cant=120.0, conicity=0.15, clearance='"none"')
     assert sc.curve_radius == -450.0 and sc.cant == pytest.approx(math.asin(0.12 / 1.5))
+    assert sc.curve_entry == 0.0 and sc.transition == 0.0
+    text = open(sc.source).read() + "entry = 2.0\ntransition = 45.0\n"
+    open(sc.source, "w").write(text)
+    sc = read_scenario(sc.source)
+    assert (sc.curve_entry, sc.transition) == (2.0, 45.0)
+    open(sc.source, "w").write(text.replace("transition = 45.0", "transition = -1.0"))
+    with pytest.raises(InputError, match=r"curve\.transition"):
+        read_scenario(sc.source)
     assert sc.conicity == 0.15 and sc.flange_clearance is None
     for kwargs, field in ((dict(radius=30.0), "curve.radius"), (dict(cant=250.0), "curve.cant_mm"),
                           (dict(kx=0.0), "suspension.stiffness"), (dict(conicity=0.8), "contact.conicity"),
@@ -286,3 +330,32 @@ def test_commands_on_a_curve(tmp_path, capsys):
     assert main(["frf", str(wheelset_file()), sc.source, "--json", str(tmp_path / "frf.json")]) == 2
     assert "curve: the FRF linearises about steady rolling on straight track" in capsys.readouterr().err
     assert not (tmp_path / "frf.json").exists()
+
+
+@pytest.mark.slow
+def test_a_run_through_a_transition_settles_into_steady_curving(rigid, tmp_path):
+    """Entering the curve from the straight through a 20 m transition, the wheelset's lateral shift
+    follows the curvature out of the curve, without the sideways jolt rails turned about the axle
+    height would give (they would meet the wheels at d β' = 1.5e-3 rad), and half a second
+    into the curve the run sits in the steady curving state: the lateral shift within 5 % and the
+    longitudinal creep forces within 3 % (mean over the last revolution: the coarse mesh's
+    unbalance shakes the wheelset once a revolution)."""
+    common = dict(speed=80.0, radius=600.0, cant=100.0, kx=3.6e7, ky=4.8e6, friction=0.3)
+    steady_wm, _ = curving(rigid, scenario(tmp_path, **common))
+    path = tmp_path / "entry.toml"
+    text = open(scenario(tmp_path, duration=1.45, **common).source).read()
+    path.write_text(text.replace("step = 5e-5", "step = 4e-4").replace("output_every = 20", "output_every = 2")
+                    + "entry = 1.0\ntransition = 20.0\n")
+    sc = read_scenario(path)
+    simulate(rigid, sc, tmp_path / "entry.h5")
+    with h5py.File(tmp_path / "entry.h5") as f:
+        t, lateral = f["time"][:], f["contact/lateral_offset"][:]
+        Fx = f["contact/tangential_force"][:, :, 0]
+    on_transition = t < 21.0 / sc.speed
+    print(f"\nlateral shift on the straight and transition: {lateral[on_transition].max() * 1e3:+.3f} to "
+          f"{lateral[on_transition].min() * 1e3:+.3f} mm")
+    assert lateral[on_transition].max() < 0.5e-3
+    last = t > t[-1] - 2 * math.pi * steady_wm.rolling_radius / sc.speed
+    for i, c in enumerate(steady_wm.contacts):
+        assert lateral[last, i].mean() == pytest.approx(c.last.lateral, rel=0.05)
+        assert Fx[last, i].mean() == pytest.approx(c.last.tangential[0], rel=0.03)
