@@ -49,11 +49,14 @@ def plot_axle_stress(time: np.ndarray, sections: Sequence, path: str) -> None:
 
 
 def plot_contact_forces(time: np.ndarray, normal: np.ndarray, wheels: Sequence[str], path: str,
-                        tangential: np.ndarray | None = None) -> None:
-    """Normal contact force per wheel over time (kN), and the longitudinal and lateral creep forces
-    below it when the run has them."""
+                        tangential: np.ndarray | None = None, lateral: np.ndarray | None = None,
+                        flange: np.ndarray | None = None) -> None:
+    """Normal contact force per wheel over time (kN), the longitudinal and lateral creep forces
+    below it when the run has them, and the wheels' lateral shifts from their rails (mm) with the
+    flange forces (kN) when the run moved sideways (a curve)."""
     plt = _pyplot()
-    rows = 2 if tangential is not None else 1
+    sideways = lateral is not None and bool(np.any(np.abs(lateral) > 1e-5) or (flange is not None and np.any(flange > 0)))
+    rows = 1 + (tangential is not None) + sideways
     fig, axes = plt.subplots(rows, 1, figsize=(10, 3.6 * rows), dpi=120, sharex=True, squeeze=False)
     ax = axes[0, 0]
     for i, name in enumerate(wheels):
@@ -69,6 +72,19 @@ def plot_contact_forces(time: np.ndarray, normal: np.ndarray, wheels: Sequence[s
         bx.set_ylabel("creep force (kN)")
         bx.grid(alpha=0.3)
         bx.legend(fontsize=7, ncol=2)
+    if sideways:
+        cx = axes[-1, 0]
+        for i, name in enumerate(wheels):
+            cx.plot(1e3 * time, 1e3 * lateral[:, i], lw=0.9, label=f"{name} shift")
+        cx.set_ylabel("lateral shift (mm)")
+        cx.grid(alpha=0.3)
+        if flange is not None and np.any(flange > 0):
+            fx = cx.twinx()
+            for i, name in enumerate(wheels):
+                fx.plot(1e3 * time, flange[:, i] / 1e3, lw=0.9, ls=":", label=f"{name} flange")
+            fx.set_ylabel("flange force (kN)")
+            fx.legend(fontsize=7, loc="lower right")
+        cx.legend(fontsize=7)
     axes[-1, 0].set_xlabel("time (ms)")
     fig.tight_layout()
     fig.savefig(path, format="png")

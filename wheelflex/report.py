@@ -106,12 +106,14 @@ def run_section(body_path: str, result_path: str) -> RunSection:
             time = f["time"][:]
             normal = f["contact/normal_force"][:]
             tangential = f["contact/tangential_force"][:] if "tangential_force" in f["contact"] else None
+            lateral = f["contact/lateral_offset"][:] if "lateral_offset" in f["contact"] else None
+            flange = f["contact/flange_force"][:] if "flange_force" in f["contact"] else None
             wheels = json.loads(f["contact"].attrs["wheels"])
             q = f["q"][:] if "q" in f else None
             spin = f["omega"][:, 1]
     except OSError as exc:
         raise InputError(f"cannot read the results ({exc})", result_path) from None
-    contact = _png(plot_contact_forces, time, normal, wheels, tangential=tangential)
+    contact = _png(plot_contact_forces, time, normal, wheels, tangential=tangential, lateral=lateral, flange=flange)
     rows = stress_png = None
     if q is not None:
         body = load_body(body_path, modes=scenario.get("modes"))

@@ -315,7 +315,8 @@ def test_curve_scenario_fields(tmp_path):
 
 @pytest.mark.slow
 def test_commands_on_a_curve(tmp_path, capsys):
-    """``wheelflex simulate`` runs a curve; ``wheelflex frf`` refuses one (it linearises about a
+    """``wheelflex simulate`` runs a curve and ``wheelflex report`` draws it (with the lateral
+    shifts); ``wheelflex frf`` refuses one (it linearises about a
     state, and steady curving is a motion) with the field named, writing nothing."""
     sc = scenario(tmp_path, radius=500.0, cant=80.0, kx=3.6e7, ky=4.8e6, friction=0.3, duration=0.001)
     out, summary = tmp_path / "r.h5", tmp_path / "r.json"
@@ -326,6 +327,9 @@ def test_commands_on_a_curve(tmp_path, capsys):
     assert "curve     R = 500 m, attack angle" in capsys.readouterr().out
     with h5py.File(out) as f:
         assert f.attrs["complete"] and np.all(f["contact/lateral_offset"][:] < 0)
+    report = tmp_path / "report.html"
+    assert main(["report", str(wheelset_file()), str(out), "-o", str(report)]) == 0
+    assert "data:image/png;base64" in report.read_text()
     capsys.readouterr()
     assert main(["frf", str(wheelset_file()), sc.source, "--json", str(tmp_path / "frf.json")]) == 2
     assert "curve: the FRF linearises about steady rolling on straight track" in capsys.readouterr().err
