@@ -25,7 +25,7 @@ plus its height, with C the curve's centre and y the point's lateral offset, so
 
 The frame turns per metre by w = κ(s) e_z + β'(s) t about the rails' mid-point. A frame that moves
 along the track at speed V (a bogie frame) so turns at the yaw rate Ψ̇ = κV on the curve, and its
-points move at ȧ = V (t + w × (a − c − d(n − e_z) + d n)).
+points move at ȧ = V (t + w × (a − o + d n)), o the frame's origin.
 """
 
 from __future__ import annotations
