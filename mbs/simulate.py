@@ -472,18 +472,19 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
     Newton iterations) and, with ``output``, writes the results file."""
     wm = build_model(body, scenario)
     check_step(wm, scenario)
-    if not wm.alignment.uniform:  # the run starts on the straight before the curve
-        wm, state = steady_rolling(wm, scenario.speed)
-    elif wm.alignment.straight:
-        wm, state = steady_rolling(wm, scenario.speed)
-    else:
-        from .curving import steady_curving
+    # a run on a curve from the start starts in steady curving; one with a straight before the
+    # curve (an entry or a transition) in steady rolling on it
+    in_curve = wm.alignment.uniform and not wm.alignment.straight
+    if in_curve:
+        from .curving import steady_curving  # curving builds on this module
 
         wm, state = steady_curving(wm, scenario.speed)
+    else:
+        wm, state = steady_rolling(wm, scenario.speed)
     for c in wm.contacts:  # the static readings
         c.evaluate(wm.model, 0.0, state)
     static_forces = [c.last.force for c in wm.contacts]
-    curving = steady_curving_summary(wm, state, scenario) if wm.alignment.uniform and not wm.alignment.straight else {}
+    curving = steady_curving_summary(wm, state, scenario) if in_curve else {}
     if scenario.model == "linear":
         return _simulate_linear(body, scenario, wm, state, static_forces, output, progress)
     scheme = GeneralizedAlpha(rho_inf=scenario.rho_inf, rtol=1e-8)
