@@ -17,7 +17,8 @@ touches the rail on the circle of radius R + σλΔ (σ = +1 for the left wheel,
 the wheel that moves towards its flange (which runs inside the rail) rolls on a larger circle.
 Wheel surface height at the contact: h_w = (p − c)·n − Δr(θ_c) − σλΔ, with Δr the defect's radius
 deviation; rail top: h_r = −R + η(s) (+ the rail mass' displacement on a track model), η the
-vertical irregularity at the arc length s. Penetration δ = h_r − h_w, and the normal force's
+vertical irregularity at the arc length s (+ the rail beam's deflection w(s) on a rail beam,
+:mod:`mbs.rail_beam`, taken with its slope as η is). Penetration δ = h_r − h_w, and the normal force's
 component along n is N = C_H δ^{3/2} for δ > 0, else 0 (contact lost). The contact is the
 potential V = (2/5) C_H δ^{5/2}, so its generalised force is −N ∂δ/∂pose, the force N (n − σλ l)
 on the wheel (normal to the cone), and its Newton stiffness N' (∂δ)(∂δ)ᵀ.
@@ -53,7 +54,8 @@ from .body import Ring
 from .creep import CreepLaw
 from .defects import Defect, TrackIrregularity
 from .floating_frame import State
-from .model import BodyModel, point_jacobian
+from .model import Block, BodyModel, point_jacobian
+from .rail_beam import RailBeamTrack
 from .rolling_kernels import ring_weights
 from .rotation import skew
 from .track import INERTIAL_AXES, Alignment, TrackFrame
@@ -133,12 +135,16 @@ class WheelRailContact:
         λ = tan γ of the conical tread (0: cylindrical).
     flange
         (clearance (m), stiffness (N/m)) of the flange contact, or None for none.
+    rail_beam
+        The rail as a beam on sleepers (:class:`~mbs.rail_beam.RailBeamTrack`) whose deflection
+        under the wheel the rail top takes, or None.
     """
 
     def __init__(self, ring: Ring, c_h: float | None = None, defect: Defect | None = None,
                  irregularity: TrackIrregularity | None = None, rail_index: int | None = None,
                  creep: CreepLaw | None = None, speed: float = 0.0, alignment: Alignment | None = None,
-                 conicity: float = 0.0, flange: tuple[float, float] | None = None) -> None:
+                 conicity: float = 0.0, flange: tuple[float, float] | None = None,
+                 rail_beam: RailBeamTrack | None = None) -> None:
         self.ring = ring
         self.alignment = Alignment() if alignment is None else alignment
         if not conicity >= 0.0:
@@ -150,6 +156,9 @@ class WheelRailContact:
         self.defect = defect
         self.irregularity = irregularity
         self.rail_index = rail_index
+        if rail_index is not None and rail_beam is not None:
+            raise ValueError("a rail is either a co-running mass or a beam, not both")
+        self.rail_beam = rail_beam
         if creep is not None and not speed > 0:
             raise ValueError(f"creep forces need a positive rolling speed, got {speed!r} m/s")
         self.creep = creep
@@ -190,6 +199,12 @@ class WheelRailContact:
         if self.rail_index is not None:
             z_rail += state.z[self.rail_index]
             grad[nb + self.rail_index] += 1.0
+        if self.rail_beam is not None:  # the beam's deflection under the wheel, and its slope as η's
+            rows, weights, slope = self.rail_beam.under(frame.s)
+            z = state.z[rows]
+            z_rail += float(weights @ z)
+            grad += float(slope @ z) * B[0]
+            grad[nb + rows.start:nb + rows.stop] += weights
         penetration = z_rail - (height - dr - cone * lateral)
         # θ_c moves when the body turns: δd = d × δθ, so dθ_c = (d_z δd_x − d_x δd_z)/(d_x² + d_z²)
         dd = skew(d).T  # row i: d × e_i
@@ -197,10 +212,23 @@ class WheelRailContact:
         grad[3:6] += dr_dtheta * dtheta
         return ContactGeometry(penetration, grad, theta, frame.s, L, frame, lateral, B)
 
+    def _active(self, model: BodyModel) -> np.ndarray | slice:
+        """The coordinates the contact's force involves: the body's and its rail beam's deflection
+        series W₁…W_K; all of them without a rail beam (the body's and a co-running rail mass are
+        nearly all the model has, and whole matrices add faster than scattered blocks)."""
+        if self.rail_beam is None:
+            return slice(0, model.n)
+        nb = model.frame.n
+        rows = self.rail_beam.under(0.0)[0]
+        return np.concatenate([np.arange(nb), nb + np.arange(rows.start, rows.start + self.rail_beam.n_modes)])
+
     def evaluate(self, model: BodyModel, t: float, state: State):
         g = self.geometry(model, state)
-        delta, grad = g.penetration, g.gradient
+        delta = g.penetration
         f = np.zeros(model.n)
+        # the derivatives on the coordinates the contact involves (a Block), not n × n
+        index = self._active(model)
+        grad = g.gradient[index]
         dfdx = None
         flange = 0.0
         if self.flange is not None:
@@ -210,19 +238,21 @@ class WheelRailContact:
                 flange = k_flange * excess
                 B = g.track_jacobian[1]  # (n,) the point's lateral motion
                 f += -self.side * flange * B
-                dfdx = -k_flange * np.outer(B, B)
+                Bi = B[index]
+                dfdx = -k_flange * np.outer(Bi, Bi)
+        whole = isinstance(index, slice)
         if delta <= 0.0:
             self.last = ContactReading(0.0, delta, g.theta, g.x, lateral=g.lateral, flange=flange)
-            return f, None, dfdx
+            return f, None, dfdx if dfdx is None or whole else Block(index, dfdx)
         root = np.sqrt(delta)
         N = self.c_h * delta * root
         stiffness = 1.5 * self.c_h * root
-        f += -N * grad
+        f += -N * g.gradient
         normal_stiffness = -stiffness * np.outer(grad, grad)
         dfdx = normal_stiffness if dfdx is None else dfdx + normal_stiffness
         if self.creep is None:
             self.last = ContactReading(N, delta, g.theta, g.x, lateral=g.lateral, flange=flange)
-            return f, None, dfdx
+            return f, None, dfdx if whole else Block(index, dfdx)
         V = self.speed
         A = state.rotation
         t_, l_, n_ = g.frame.tangent, g.frame.lateral, g.frame.normal
@@ -248,16 +278,19 @@ class WheelRailContact:
         load = N / cos_g  # the normal load on the cone's plane (N is its component along n)
         tangential, dF = self.creep.forces(load, creepages)
         f += S.T @ tangential  # the power F · (S v)
-        dfdv = S.T @ dF @ S / V
+        Si = S[:, index]
+        dfdv = Si.T @ dF @ Si / V
         # the creep forces follow N, and ξx follows the rolling radius
         dF_dN = self.creep.load_derivative(load, creepages)
-        dfdx += np.outer(S.T @ dF_dN, stiffness / cos_g * grad)
+        dfdx += np.outer(Si.T @ dF_dN, stiffness / cos_g * grad)
         if e or lam:
-            dxi = np.zeros((3, model.n))
-            dxi[0] = lam * float(np.cross(t_, n_) @ (A @ state.omega)) / V * B[1]
-            dfdx += S.T @ dF @ dxi
+            dxi = np.zeros((3, grad.size))
+            dxi[0] = lam * float(np.cross(t_, n_) @ (A @ state.omega)) / V * B[1][index]
+            dfdx += Si.T @ dF @ dxi
         self.last = ContactReading(N, delta, g.theta, g.x, tuple(creepages), tuple(tangential), g.lateral, flange)
-        return f, dfdv, dfdx
+        if whole:
+            return f, dfdv, dfdx
+        return f, Block(index, dfdv), Block(index, dfdx)
 
     def force_by_rail_height(self, model: BodyModel, t: float, state: State, step: float = 1e-9) -> np.ndarray:
         """(n,) ∂f/∂η, the generalised force's derivative by a vertical displacement η (m) of the
@@ -303,14 +336,12 @@ class CoRunningTrack:
 
     def evaluate(self, model: BodyModel, t: float, state: State):
         nb = model.frame.n
-        r, s = nb + self.rail, nb + self.sleeper
+        index = np.array([nb + self.rail, nb + self.sleeper])
         p = self.p
-        B = np.zeros((2, model.n))
-        B[0, r] = 1.0
-        B[1, s] = 1.0
         Kt = np.array([[p.pad_stiffness, -p.pad_stiffness], [-p.pad_stiffness, p.pad_stiffness + p.ballast_stiffness]])
         Ct = np.array([[p.pad_damping, -p.pad_damping], [-p.pad_damping, p.pad_damping + p.ballast_damping]])
         z = state.z[[self.rail, self.sleeper]]
         zd = state.zd[[self.rail, self.sleeper]]
-        f = -B.T @ (Kt @ z + Ct @ zd)
-        return f, -B.T @ Ct @ B, -B.T @ Kt @ B
+        f = np.zeros(model.n)
+        f[index] = -(Kt @ z + Ct @ zd)
+        return f, Block(index, -Ct), Block(index, -Kt)

@@ -17,6 +17,17 @@ from .floating_frame import FloatingFrame, State
 from .rotation import cross, skew
 
 
+@dataclass(frozen=True, eq=False)
+class Block:
+    """A derivative matrix that is zero outside the rows and columns ``index`` of the model's
+    coordinates (k indices, or a slice of k), ``matrix`` (k, k) there. Force elements return one where their force involves a
+    few coordinates of many (a spring on the body alone, a rail beam's own coordinates), so the
+    model does not build and add an n × n matrix of zeros for each."""
+
+    index: np.ndarray | slice
+    matrix: np.ndarray
+
+
 def point_jacobian(model: "BodyModel", state: State, x: np.ndarray, shape: np.ndarray) -> np.ndarray:
     """(3, n) L with ṗ = L v for the material point at reference x (3,) with elastic shape (3, m)
     (zero in the columns of the other coordinates z)."""
@@ -30,9 +41,9 @@ def point_jacobian(model: "BodyModel", state: State, x: np.ndarray, shape: np.nd
 
 
 class ForceElement(Protocol):
-    def evaluate(self, model: "BodyModel", t: float, state: State) -> tuple[np.ndarray, np.ndarray | None,
-                                                                              np.ndarray | None]:
-        """(f (n,), ∂f/∂v (n, n) or None, ∂f/∂pose (n, n) or None): the generalised applied force."""
+    def evaluate(self, model: "BodyModel", t: float, state: State) -> tuple[np.ndarray, np.ndarray | Block | None,
+                                                                              np.ndarray | Block | None]:
+        """(f (n,), ∂f/∂v (n, n) or a Block or None, ∂f/∂pose likewise): the generalised applied force."""
         ...
 
 
@@ -77,7 +88,10 @@ class PointSpringDamper:
         pd = L @ state.velocity
         k, c = np.asarray(self.stiffness, float), np.asarray(self.damping, float)
         force = -k * (p - anchor) - c * (pd - np.asarray(self.anchor_velocity)) + np.asarray(self.preload)
-        return L.T @ force, -L.T @ (c[:, None] * L), -L.T @ (k[:, None] * L)
+        body = model.frame.n  # a material point moves with the body's coordinates alone
+        Lb = L[:, :body]
+        index = slice(0, body)
+        return L.T @ force, Block(index, -Lb.T @ (c[:, None] * Lb)), Block(index, -Lb.T @ (k[:, None] * Lb))
 
 
 @dataclass(frozen=True)
@@ -152,10 +166,12 @@ class BodyModel:
         for element in self.elements:
             f, dfdv, dfdx = element.evaluate(self, t, state)
             F -= f
-            if dfdv is not None:
-                C -= dfdv
-            if dfdx is not None:
-                K -= dfdx
+            for derivative, target in ((dfdv, C), (dfdx, K)):
+                if isinstance(derivative, Block):
+                    i = derivative.index
+                    target[(i, i) if isinstance(i, slice) else np.ix_(i, i)] -= derivative.matrix
+                elif derivative is not None:
+                    target -= derivative
         return M, F, C, K
 
     def energy(self, state: State) -> float:

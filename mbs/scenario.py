@@ -41,8 +41,11 @@ entry = 0.0             # m of straight track first (the run then starts in stea
 transition = 0.0        # m of transition (clothoid) from the straight: curvature and cant grow linearly
 
 [track]
-model = "co-running"    # or "rigid"
-# rail_mass, pad_stiffness, pad_damping, sleeper_mass, ballast_stiffness, ballast_damping
+model = "co-running"    # or "rigid", or "beam": the rail a Timoshenko beam on discrete sleepers
+# rail_mass (co-running), pad_stiffness, pad_damping, sleeper_mass, ballast_stiffness, ballast_damping
+# beam: sleeper_spacing = 0.6 (m), modes_per_span = 3, length (m, default the run's distance + 12 m),
+#       rail_young, rail_shear_modulus, rail_density, rail_area, rail_second_moment, rail_shear_factor
+#       (UIC 60 by default)
 
 [irregularity]          # optional: vertical rail irregularity from seed 001's spectra
 seed = 1
@@ -74,6 +77,7 @@ from typing import Any
 from wheelflex.errors import InputError
 
 from .contact import TrackParameters
+from .rail_beam import RailBeam
 from .track import cant_angle
 
 _KNOWN = {
@@ -85,7 +89,8 @@ _KNOWN = {
                 "conicity", "flange_clearance", "flange_stiffness"},
     "curve": {"radius", "cant_mm", "entry", "transition"},
     "track": {"model", "rail_mass", "pad_stiffness", "pad_damping", "sleeper_mass", "ballast_stiffness",
-              "ballast_damping"},
+              "ballast_damping", "sleeper_spacing", "modes_per_span", "length", "rail_young", "rail_shear_modulus",
+              "rail_density", "rail_area", "rail_second_moment", "rail_shear_factor"},
     "irregularity": {"seed", "scale", "shortest", "longest"},
     "defect": {"wheel", "type", "length", "centre_deg", "order", "amplitude", "phase_deg"},
     "fatigue": {"fatigue_limit_mpa", "knee_cycles", "slope", "below_limit"},
@@ -139,6 +144,8 @@ class Scenario:
     torque_at: tuple[str, ...] = ()  # interfaces the torque acts at, shared equally; () the rigid rotation
     track: str = "rigid"
     track_parameters: TrackParameters = field(default_factory=TrackParameters)
+    rail_beam: RailBeam | None = None  # with track = "beam"
+    rail_beam_length: float = 0.0  # m, with track = "beam"
     irregularity: dict | None = None
     defects: tuple[DefectSpec, ...] = ()
     fatigue: tuple[float, float, float, str] = (240e6, 1e7, 10.0, "none")  # S_D (Pa), N_D, k, below the limit
@@ -162,6 +169,44 @@ def _triple(source: str, where: str, value: Any) -> tuple[float, float, float]:
     if not isinstance(value, list) or len(value) != 3:
         raise InputError(f"must be a list of three numbers (x, y, z), got {value!r}", source, where)
     return tuple(_number(source, f"{where}[{i}]", v, positive=False, minimum=0.0) for i, v in enumerate(value))
+
+
+#: m of rail beam before the run's start and after its end, by default: on the default track the
+#: deflection under a wheel is below 1 % of its peak 3 m away and 1e-4 at 6 m, so the beam's pinned
+#: ends do not reach the wheels
+BEAM_MARGIN = 6.0
+
+
+def _rail_beam(source: str, track: dict, model: str, distance: float) -> tuple[RailBeam | None, float]:
+    """The rail beam's section and layout and its length (m), from [track] with model = "beam"."""
+    beam_only = [k for k in track if k in ("sleeper_spacing", "modes_per_span", "length") or k.startswith("rail_")
+                 and k != "rail_mass"]
+    if model != "beam":
+        if beam_only:
+            raise InputError(f"is a rail beam's (model = \"beam\"), not the {model} track's", source, f"track.{beam_only[0]}")
+        return None, 0.0
+    if "rail_mass" in track:
+        raise InputError("is the co-running track's; the beam's mass is rail_density x rail_area", source, "track.rail_mass")
+    d = RailBeam()
+    beam = RailBeam(young=_number(source, "track.rail_young", track.get("rail_young", d.young)),
+                    shear_modulus=_number(source, "track.rail_shear_modulus", track.get("rail_shear_modulus", d.shear_modulus)),
+                    density=_number(source, "track.rail_density", track.get("rail_density", d.density)),
+                    area=_number(source, "track.rail_area", track.get("rail_area", d.area)),
+                    second_moment=_number(source, "track.rail_second_moment", track.get("rail_second_moment", d.second_moment)),
+                    shear_factor=_number(source, "track.rail_shear_factor", track.get("rail_shear_factor", d.shear_factor)),
+                    sleeper_spacing=_number(source, "track.sleeper_spacing", track.get("sleeper_spacing", d.sleeper_spacing)),
+                    modes_per_span=d.modes_per_span)
+    per_span = track.get("modes_per_span", d.modes_per_span)
+    if isinstance(per_span, bool) or not isinstance(per_span, int) or per_span < 1:
+        raise InputError(f"must be a positive integer (the pinned-pinned mode needs 1), got {per_span!r}", source,
+                         "track.modes_per_span")
+    beam = RailBeam(**{**beam.__dict__, "modes_per_span": per_span})
+    shortest = distance + 2 * 3 * beam.sleeper_spacing
+    length = _number(source, "track.length", track.get("length", distance + 2 * BEAM_MARGIN))
+    if length < shortest:
+        raise InputError(f"must be at least the run's {distance:g} m plus three sleeper spans at each end "
+                         f"({shortest:g} m), got {length:g}", source, "track.length")
+    return beam, length
 
 
 def read_scenario(path: str | Path) -> Scenario:
@@ -288,11 +333,18 @@ def read_scenario(path: str | Path) -> Scenario:
         raise InputError(f"must be a list of interface names, got {torque_at!r}", source, "vehicle.torque_at")
     track = data.get("track", {})
     model = track.get("model", "rigid")
-    if model not in ("rigid", "co-running"):
-        raise InputError(f"must be \"rigid\" or \"co-running\", got {model!r}", source, "track.model")
+    if model not in ("rigid", "co-running", "beam"):
+        raise InputError(f"must be \"rigid\", \"co-running\" or \"beam\", got {model!r}", source, "track.model")
     defaults = TrackParameters()
     params = TrackParameters(**{name: _number(source, f"track.{name}", track.get(name, getattr(defaults, name)))
                                 for name in defaults.__dataclass_fields__})
+    beam, beam_length = _rail_beam(source, track, model, speed * duration)
+    if beam is not None and "curve" in data:
+        raise InputError("the rail beam lies on straight track; a curve runs on the rigid or co-running track",
+                         source, "track.model")
+    if beam is not None and model_kind == "linear":
+        raise InputError("the linear model has a rigid rail or the co-running track; a rail beam runs with "
+                         "model = \"full\"", source, "track.model")
     irregularity = None
     if "irregularity" in data:
         irr = data["irregularity"]
@@ -340,4 +392,5 @@ def read_scenario(path: str | Path) -> Scenario:
                     wheel_profile_radius=profile, young=young, poisson=poisson, conicity=conicity,
                     flange_clearance=clearance, flange_stiffness=flange_stiffness, curve_radius=radius, cant=cant,
                     curve_entry=entry, transition=transition,
-                    traction_torque=torque, torque_at=tuple(torque_at), track=model, track_parameters=params, irregularity=irregularity, defects=tuple(defects), fatigue=fatigue)
+                    traction_torque=torque, torque_at=tuple(torque_at), track=model, track_parameters=params,
+                    rail_beam=beam, rail_beam_length=beam_length, irregularity=irregularity, defects=tuple(defects), fatigue=fatigue)

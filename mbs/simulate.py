@@ -30,6 +30,7 @@ from .defects import Combined, HaversineFlat, Polygon, TrackIrregularity
 from .floating_frame import FloatingFrame, State
 from .integrator import GeneralizedAlpha, StepControl, adaptive_step, initial_acceleration, step
 from .model import BodyModel, BodyTorque, Gravity, PointSpringDamper
+from .rail_beam import RailBeamTrack
 from .scenario import Scenario
 from .track import Alignment, BogieSpringDamper
 
@@ -100,11 +101,19 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
             irr = scenario.irregularity
             irregularity = TrackIrregularity(seed=irr["seed"] + i, scale=irr["scale"], shortest=irr["shortest"],
                                              longest=irr["longest"])
-        rail = None
+        rail = beam = None
         if scenario.track == "co-running":
             rail = len(masses)
             masses += [scenario.track_parameters.rail_mass, scenario.track_parameters.sleeper_mass]
             elements.append(CoRunningTrack(scenario.track_parameters, rail, rail + 1))
+        elif scenario.track == "beam":
+            # one beam per rail, whole spans, centred on the stretch the run covers
+            spacing = scenario.rail_beam.sleeper_spacing
+            spans = math.ceil(scenario.rail_beam_length / spacing - 1e-9)
+            start = 0.5 * (V * scenario.duration - spans * spacing)
+            beam = RailBeamTrack(scenario.rail_beam, scenario.track_parameters, start, spans, len(masses))
+            masses += list(beam.masses)
+            elements.append(beam)
         # relative curvatures: the rolling circle along x; the rail head (and a hollow tread) across
         curvature_x = 0.5 / ring.radius
         curvature_y = 0.5 / scenario.rail_head_radius - (0.5 / scenario.wheel_profile_radius
@@ -117,7 +126,7 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
             creep = CreepLaw(curvature_x, curvature_y, scenario.friction, scenario.young, scenario.poisson)
         flange = None if scenario.flange_clearance is None else (scenario.flange_clearance, scenario.flange_stiffness)
         contacts.append(WheelRailContact(ring, c_h, defect, irregularity, rail, creep, V, alignment, scenario.conicity,
-                                         flange))
+                                         flange, beam))
     if scenario.traction_torque or scenario.torque_at:  # names checked even with no torque yet
         elements += _torques(body, scenario)
     elements += contacts
@@ -153,10 +162,15 @@ STEPS_PER_CONTACT_PERIOD = 10
 
 def contact_frequency(wm: WheelsetModel, scenario: Scenario) -> float:
     """Frequency (Hz) of a wheel (half the wheelset's mass) on its linearised Hertz spring at the
-    static wheel load, against the co-running rail mass where there is one, else a rigid rail."""
+    static wheel load, against the co-running rail mass where there is one, one sleeper span of a
+    rail beam, else a rigid rail."""
     load = 0.5 * scenario.axle_load
     wheel = 0.5 * wm.model.frame.body.mass
-    rail = scenario.track_parameters.rail_mass if scenario.track == "co-running" else math.inf
+    rail = math.inf
+    if scenario.track == "co-running":
+        rail = scenario.track_parameters.rail_mass
+    elif scenario.track == "beam":
+        rail = scenario.rail_beam.mass_per_length * scenario.rail_beam.sleeper_spacing
     stiffness = max(1.5 * c.c_h ** (2.0 / 3.0) * load ** (1.0 / 3.0) for c in wm.contacts)
     return math.sqrt(stiffness * (1.0 / wheel + 1.0 / rail)) / (2 * math.pi)
 
@@ -186,12 +200,18 @@ def static_equilibrium(wm: WheelsetModel, speed: float = 0.0, turned: float = 0.
     c = wm.contacts[0]
     sink = (wheel_load / c.c_h) ** (2.0 / 3.0)
     z = np.zeros(nz)
+    rail_sink = 0.0
     for element in model.elements:
         if isinstance(element, CoRunningTrack):
             p = element.p
             z[element.sleeper] = -wheel_load / p.ballast_stiffness
             z[element.rail] = z[element.sleeper] - wheel_load / p.pad_stiffness
-    sink += -z.min() if nz else 0.0
+            rail_sink = max(rail_sink, -z[element.rail])
+        elif isinstance(element, RailBeamTrack):  # the wheels start at s = 0
+            rows, weights, _ = element.under(0.0)
+            z[rows] = element.deflection([(0.0, wheel_load)])
+            rail_sink = max(rail_sink, -float(weights @ z[rows]))
+    sink += rail_sink
     p0 = np.array([np.cos(turned / 2), 0.0, np.sin(turned / 2), 0.0])
     state = rolling(State(np.array([0.0, 0.0, -sink]), p0, np.zeros(m), np.zeros(3),
                           np.zeros(3), np.zeros(m), z, np.zeros(nz)), speed, wm.rolling_radius, spin)
@@ -256,10 +276,27 @@ def steady_rolling(wm: WheelsetModel, speed: float, step_angle: float = 1e-3) ->
             ahead = static_equilibrium(wm, speed, step_angle, spin=spin)
             behind = static_equilibrium(wm, speed, -step_angle, spin=spin)
             qd = spin * (ahead.q - behind.q) / (2 * step_angle)
-        state = State(state.r, state.p, state.q, state.v, state.omega, qd, state.z, state.zd)
+        state = State(state.r, state.p, state.q, state.v, state.omega, qd, state.z, _convected_rail(wm, state, speed))
         if creeping and attempt == 0:
             spin = _free_rolling_spin(wm, state, speed)
     return wm, state
+
+
+def _convected_rail(wm: WheelsetModel, state: State, speed: float) -> np.ndarray:
+    """The track velocities zd of the static deflection travelling with the wheels at ``speed``:
+    on a rail beam z = K⁻¹ (−N b(s)) under a wheel at s, so ż = V K⁻¹ (−N b'(s)), which starts the
+    beam moving as the quasi-static bowl under a rolling wheel does; the co-running track moves
+    with the wheel and stays at rest."""
+    zd = state.zd.copy()
+    for c in wm.contacts:
+        if c.rail_beam is None:
+            continue
+        beam = c.rail_beam
+        x = c.geometry(wm.model, state).x
+        c.evaluate(wm.model, 0.0, state)
+        rows, _, slope = beam.under(x)
+        zd[rows] += speed * np.linalg.solve(beam.stiffness, -c.last.force * slope)
+    return zd
 
 
 def _free_rolling_spin(wm: WheelsetModel, state: State, speed: float) -> float:

@@ -37,7 +37,7 @@ import numpy as np
 from scipy.special import fresnel
 
 from .floating_frame import State
-from .model import point_jacobian
+from .model import Block, point_jacobian
 
 #: cant is stated as the height of the outer rail over the inner one on this base (m, EN 13803
 #: for standard gauge), so the cant angle is asin(cant / base)
@@ -304,5 +304,7 @@ class BogieSpringDamper:
         p = model.frame.point_position(state, self.x, self.shape)
         k, c = np.asarray(self.stiffness, float), np.asarray(self.damping, float)
         local = -k * (T.T @ (p - a)) - c * (T.T @ (L @ state.velocity - a_dot))
-        B = T.T @ L  # (3, n): the point's motion along the frame's axes
-        return L.T @ (T @ local + self.load(t)), -B.T @ (c[:, None] * B), -B.T @ (k[:, None] * B)
+        B = (T.T @ L)[:, :model.frame.n]  # (3, body): the point's motion along the frame's axes
+        index = slice(0, model.frame.n)
+        return (L.T @ (T @ local + self.load(t)), Block(index, -B.T @ (c[:, None] * B)),
+                Block(index, -B.T @ (k[:, None] * B)))

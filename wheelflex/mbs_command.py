@@ -175,6 +175,10 @@ def _run_frf(args: argparse.Namespace) -> int:
         # steady curving is a motion (its frame turns), not a state to linearise about as it stands
         raise InputError("the FRF linearises about steady rolling on straight track; leave out [curve]",
                          scenario.source, "curve")
+    if scenario.track == "beam":
+        # under a moving wheel the beam's deflection travels: no steady state to linearise about
+        raise InputError("the FRF linearises about steady rolling on the rigid or co-running track, not a rail beam",
+                         scenario.source, "track.model")
     body = load_body(args.body, scenario.modes)
     wm, state = steady_rolling(build_model(body, scenario), scenario.speed)
     names = list(wm.wheel_names)

@@ -11,7 +11,16 @@ BASE = RUN + "[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n"
 
 @pytest.mark.parametrize("text, message", [
     ("[run]\nduration = 0.1\nstep = 1e-5\n[vehicle]\nspeed_kmh = 300\naxle_load_kn = 140\n[track]\nmodel = 'soft'\n",
-     "s.toml: track.model: must be \"rigid\" or \"co-running\""),
+     "s.toml: track.model: must be \"rigid\", \"co-running\" or \"beam\""),
+    (BASE + "[track]\nmodel = 'co-running'\nsleeper_spacing = 0.6\n",
+     "s.toml: track.sleeper_spacing: is a rail beam's (model = \"beam\"), not the co-running track's"),
+    (BASE + "[track]\nmodel = 'beam'\nrail_mass = 60\n", "s.toml: track.rail_mass: is the co-running track's"),
+    (BASE + "[track]\nmodel = 'beam'\nlength = 5\n", "s.toml: track.length: must be at least the run's 2.77778 m"),
+    (BASE + "[track]\nmodel = 'beam'\nmodes_per_span = 0\n", "s.toml: track.modes_per_span: must be a positive integer"),
+    (BASE + "[track]\nmodel = 'beam'\nrail_area = -1\n", "s.toml: track.rail_area: must be positive"),
+    (BASE + "[track]\nmodel = 'beam'\n[curve]\nradius = 600\n", "s.toml: track.model: the rail beam lies on straight track"),
+    (RUN + "model = 'linear'\n[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n[track]\nmodel = 'beam'\n",
+     "s.toml: track.model: the linear model has a rigid rail or the co-running track"),
     ("[run]\nduration = 0.1\nstep = 0.01\n[vehicle]\nspeed_kmh = 300\naxle_load_kn = 140\n",
      "s.toml: run.step: 0.01 s cannot resolve a wheel-rail contact"),
     ("[run]\nduration = 0.1\nstep = 1e-5\n[vehicle]\nspeed_kmh = 300\n", "s.toml: vehicle.axle_load_kn: missing"),
