@@ -190,3 +190,42 @@ def test_the_frf_refuses_a_rail_beam(tmp_path, capsys):
     assert main(["frf", str(wheelset_file()), str(path), "--freqs", "10:100:3", "--json", str(out)]) != 0
     assert "track.model: the FRF linearises about steady rolling on the rigid or co-running track" in capsys.readouterr().err
     assert not out.exists()
+
+
+FLAT = """
+[run]
+duration = 0.006
+step = {step}
+output_every = 1
+[vehicle]
+speed_kmh = 100
+axle_load_kn = 140
+[track]
+model = "beam"
+modes_per_span = {per_span}
+[[defect]]
+wheel = "tread_ring_right"
+type = "flat"
+length = 0.05
+centre_deg = 170
+"""
+
+
+@pytest.mark.slow
+def test_a_flat_impact_on_the_beam_has_converged_in_the_series_and_the_step(tmp_path):
+    """A 50 mm flat at 100 km/h (rigid wheelset) strikes the rail beam 3.2 ms into the run: its
+    peak force (181 kN here, against 444 kN on the co-running track's 100 kg rail lump) moves by
+    less than 1 % from three to six terms per span and by less than 0.2 % when the step is halved."""
+    body = load_body(wheelset_file(), modes=[])
+    peaks = {}
+    for per_span, step in ((3, 1e-5), (6, 1e-5), (3, 5e-6)):
+        path = tmp_path / f"flat_{per_span}_{step:g}.toml"
+        path.write_text(FLAT.format(step=step, per_span=per_span))
+        summary = simulate(body, read_scenario(path), tmp_path / "flat.h5")
+        peaks[per_span, step] = summary["peak_force_n"][1]
+    base = peaks[3, 1e-5]
+    assert 120e3 < base < 300e3  # an impact: more than the static 70 kN
+    assert peaks[6, 1e-5] == pytest.approx(base, rel=0.01)
+    assert peaks[3, 5e-6] == pytest.approx(base, rel=0.002)
+    print(f"\n50 mm flat at 100 km/h on the rail beam: peak {base / 1e3:.1f} kN (6 terms per span "
+          f"{peaks[6, 1e-5] / 1e3:.1f}, half step {peaks[3, 5e-6] / 1e3:.1f})")
