@@ -217,6 +217,8 @@ def test_the_outer_wheel_flanges_under_cant_deficiency(rigid, tmp_path):
     assert right.last.flange > 5e3 and left.last.flange == 0.0
     free_wm, _ = curving(rigid, scenario(tmp_path, clearance='"none"', **common))
     assert free_wm.contacts[1].last.lateral < right.last.lateral - 1e-3
+    print(f"\nR = 200 m, 80 km/h, no cant: outer flange {right.last.flange / 1e3:.2f} kN at a shift of "
+          f"{right.last.lateral * 1e3:.2f} mm; {free_wm.contacts[1].last.lateral * 1e3:.2f} mm without a flange")
 
 
 def _balanced(body, wm):
