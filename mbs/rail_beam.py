@@ -45,7 +45,8 @@ class RailBeam:
 
     young, shear_modulus (Pa), density (kg/m³), area (m²), second_moment (m⁴, about the
     horizontal axis), shear_factor κ (Timoshenko's, 0.4 for a rail section), sleeper_spacing d (m),
-    modes_per_span: the series terms K per span."""
+    sleeper_offset (m): the arc length of one sleeper, so they lie at sleeper_offset + j d (0: one
+    under the wheelset where a run starts), modes_per_span: the series terms K per span."""
 
     young: float = 2.1e11
     shear_modulus: float = 8.1e10
@@ -54,12 +55,23 @@ class RailBeam:
     second_moment: float = 3.038e-5
     shear_factor: float = 0.4
     sleeper_spacing: float = 0.6
+    sleeper_offset: float = 0.0
     modes_per_span: int = 3
 
     @property
     def mass_per_length(self) -> float:
         """ρA, kg/m."""
         return self.density * self.area
+
+
+def beam_layout(beam: RailBeam, first: float, last: float) -> tuple[float, int]:
+    """(start s₀ (m), spans J) of the shortest beam on the sleeper grid s = sleeper_offset + j d
+    that covers the arc lengths [first, last] (m): its pinned ends lie where sleepers would, so
+    that every span is alike (and the pinned-pinned mode a term of the series)."""
+    d = beam.sleeper_spacing
+    start = beam.sleeper_offset + d * math.floor((first - beam.sleeper_offset) / d + 1e-9)
+    spans = max(2, math.ceil((last - start) / d - 1e-9))
+    return start, spans
 
 
 def pinned_pinned_frequency(beam: RailBeam) -> float:

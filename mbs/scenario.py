@@ -43,7 +43,8 @@ transition = 0.0        # m of transition (clothoid) from the straight: curvatur
 [track]
 model = "co-running"    # or "rigid", or "beam": the rail a Timoshenko beam on discrete sleepers
 # rail_mass (co-running), pad_stiffness, pad_damping, sleeper_mass, ballast_stiffness, ballast_damping
-# beam: sleeper_spacing = 0.6 (m), modes_per_span = 3, length (m, default the run's distance + 12 m),
+# beam: sleeper_spacing = 0.6 (m), sleeper_offset = 0.0 (m: where one sleeper lies; 0 under the
+#       wheelset's start), modes_per_span = 3, length (m, default the run's distance + 12 m),
 #       rail_young, rail_shear_modulus, rail_density, rail_area, rail_second_moment, rail_shear_factor
 #       (UIC 60 by default)
 
@@ -89,7 +90,7 @@ _KNOWN = {
                 "conicity", "flange_clearance", "flange_stiffness"},
     "curve": {"radius", "cant_mm", "entry", "transition"},
     "track": {"model", "rail_mass", "pad_stiffness", "pad_damping", "sleeper_mass", "ballast_stiffness",
-              "ballast_damping", "sleeper_spacing", "modes_per_span", "length", "rail_young", "rail_shear_modulus",
+              "ballast_damping", "sleeper_spacing", "sleeper_offset", "modes_per_span", "length", "rail_young", "rail_shear_modulus",
               "rail_density", "rail_area", "rail_second_moment", "rail_shear_factor"},
     "irregularity": {"seed", "scale", "shortest", "longest"},
     "defect": {"wheel", "type", "length", "centre_deg", "order", "amplitude", "phase_deg"},
@@ -179,7 +180,7 @@ BEAM_MARGIN = 6.0
 
 def _rail_beam(source: str, track: dict, model: str, distance: float) -> tuple[RailBeam | None, float]:
     """The rail beam's section and layout and its length (m), from [track] with model = "beam"."""
-    beam_only = [k for k in track if k in ("sleeper_spacing", "modes_per_span", "length") or k.startswith("rail_")
+    beam_only = [k for k in track if k in ("sleeper_spacing", "sleeper_offset", "modes_per_span", "length") or k.startswith("rail_")
                  and k != "rail_mass"]
     if model != "beam":
         if beam_only:
@@ -196,6 +197,11 @@ def _rail_beam(source: str, track: dict, model: str, distance: float) -> tuple[R
                     shear_factor=_number(source, "track.rail_shear_factor", track.get("rail_shear_factor", d.shear_factor)),
                     sleeper_spacing=_number(source, "track.sleeper_spacing", track.get("sleeper_spacing", d.sleeper_spacing)),
                     modes_per_span=d.modes_per_span)
+    offset = _number(source, "track.sleeper_offset", track.get("sleeper_offset", 0.0), positive=False, minimum=0.0)
+    if not offset < beam.sleeper_spacing:
+        raise InputError(f"must be below the sleeper spacing ({beam.sleeper_spacing:g} m), got {offset:g}", source,
+                         "track.sleeper_offset")
+    beam = RailBeam(**{**beam.__dict__, "sleeper_offset": offset})
     per_span = track.get("modes_per_span", d.modes_per_span)
     if isinstance(per_span, bool) or not isinstance(per_span, int) or per_span < 1:
         raise InputError(f"must be a positive integer (the pinned-pinned mode needs 1), got {per_span!r}", source,

@@ -30,7 +30,7 @@ from .defects import Combined, HaversineFlat, Polygon, TrackIrregularity
 from .floating_frame import FloatingFrame, State
 from .integrator import GeneralizedAlpha, StepControl, adaptive_step, initial_acceleration, step
 from .model import BodyModel, BodyTorque, Gravity, PointSpringDamper
-from .rail_beam import RailBeamTrack
+from .rail_beam import RailBeamTrack, beam_layout
 from .scenario import Scenario
 from .track import Alignment, BogieSpringDamper
 
@@ -107,10 +107,11 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
             masses += [scenario.track_parameters.rail_mass, scenario.track_parameters.sleeper_mass]
             elements.append(CoRunningTrack(scenario.track_parameters, rail, rail + 1))
         elif scenario.track == "beam":
-            # one beam per rail, whole spans, centred on the stretch the run covers
-            spacing = scenario.rail_beam.sleeper_spacing
-            spans = math.ceil(scenario.rail_beam_length / spacing - 1e-9)
-            start = 0.5 * (V * scenario.duration - spans * spacing)
+            # one beam per rail on the sleepers' grid, over the stretch the run covers and the
+            # same length beyond it at each end
+            distance = V * scenario.duration
+            margin = 0.5 * (scenario.rail_beam_length - distance)
+            start, spans = beam_layout(scenario.rail_beam, -margin, distance + margin)
             beam = RailBeamTrack(scenario.rail_beam, scenario.track_parameters, start, spans, len(masses))
             masses += list(beam.masses)
             elements.append(beam)

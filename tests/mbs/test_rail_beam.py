@@ -115,8 +115,8 @@ def test_pinned_pinned_mode_is_timoshenkos_simply_supported_span():
 SCENARIO = """
 [run]
 duration = {duration}
-step = 2e-5
-output_every = 2
+step = 4e-5
+output_every = 1
 [vehicle]
 speed_kmh = {speed}
 axle_load_kn = 140
@@ -194,7 +194,7 @@ def test_the_frf_refuses_a_rail_beam(tmp_path, capsys):
 
 FLAT = """
 [run]
-duration = 0.006
+duration = 0.0045
 step = {step}
 output_every = 1
 [vehicle]
@@ -203,6 +203,8 @@ axle_load_kn = 140
 [track]
 model = "beam"
 modes_per_span = {per_span}
+length = 8.0
+sleeper_offset = {offset}
 [[defect]]
 wheel = "tread_ring_right"
 type = "flat"
@@ -212,20 +214,24 @@ centre_deg = 170
 
 
 @pytest.mark.slow
-def test_a_flat_impact_on_the_beam_has_converged_in_the_series_and_the_step(tmp_path):
-    """A 50 mm flat at 100 km/h (rigid wheelset) strikes the rail beam 3.2 ms into the run: its
-    peak force (181 kN here, against 444 kN on the co-running track's 100 kg rail lump) moves by
-    less than 1 % from three to six terms per span and by less than 0.2 % when the step is halved."""
+def test_a_flat_impact_on_the_beam_is_stronger_over_a_sleeper_and_has_converged(tmp_path):
+    """A 50 mm flat at 100 km/h (rigid wheelset) lands on the rail 84 mm into the run. Over a
+    sleeper the peak force (232 kN) exceeds that at mid-span (181 kN) by more than
+    10 %, where the rail is softer; over the sleeper it moves by less than 1 % from three to six
+    terms per span and by less than 0.2 % when the step is halved."""
     body = load_body(wheelset_file(), modes=[])
     peaks = {}
-    for per_span, step in ((3, 1e-5), (6, 1e-5), (3, 5e-6)):
-        path = tmp_path / f"flat_{per_span}_{step:g}.toml"
-        path.write_text(FLAT.format(step=step, per_span=per_span))
+    for where, offset, per_span, step in (("sleeper", 0.084, 3, 1e-5), ("sleeper", 0.084, 6, 1e-5),
+                                          ("sleeper", 0.084, 3, 5e-6), ("mid-span", 0.384, 3, 1e-5)):
+        path = tmp_path / "flat.toml"
+        path.write_text(FLAT.format(step=step, per_span=per_span, offset=offset))
         summary = simulate(body, read_scenario(path), tmp_path / "flat.h5")
-        peaks[per_span, step] = summary["peak_force_n"][1]
-    base = peaks[3, 1e-5]
-    assert 120e3 < base < 300e3  # an impact: more than the static 70 kN
-    assert peaks[6, 1e-5] == pytest.approx(base, rel=0.01)
-    assert peaks[3, 5e-6] == pytest.approx(base, rel=0.002)
-    print(f"\n50 mm flat at 100 km/h on the rail beam: peak {base / 1e3:.1f} kN (6 terms per span "
-          f"{peaks[6, 1e-5] / 1e3:.1f}, half step {peaks[3, 5e-6] / 1e3:.1f})")
+        peaks[where, per_span, step] = summary["peak_force_n"][1]
+    over, between = peaks["sleeper", 3, 1e-5], peaks["mid-span", 3, 1e-5]
+    assert 150e3 < over < 300e3  # an impact: well above the static 70 kN
+    assert peaks["sleeper", 6, 1e-5] == pytest.approx(over, rel=0.01)
+    assert peaks["sleeper", 3, 5e-6] == pytest.approx(over, rel=0.002)
+    assert over > 1.1 * between
+    print(f"\n50 mm flat at 100 km/h on the rail beam: {over / 1e3:.1f} kN over a sleeper (6 terms per span "
+          f"{peaks['sleeper', 6, 1e-5] / 1e3:.1f}, half step {peaks['sleeper', 3, 5e-6] / 1e3:.1f}), "
+          f"{between / 1e3:.1f} kN at mid-span")

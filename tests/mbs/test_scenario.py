@@ -18,6 +18,7 @@ BASE = RUN + "[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n"
     (BASE + "[track]\nmodel = 'beam'\nlength = 5\n", "s.toml: track.length: must be at least the run's 2.77778 m"),
     (BASE + "[track]\nmodel = 'beam'\nmodes_per_span = 0\n", "s.toml: track.modes_per_span: must be a positive integer"),
     (BASE + "[track]\nmodel = 'beam'\nrail_area = -1\n", "s.toml: track.rail_area: must be positive"),
+    (BASE + "[track]\nmodel = 'beam'\nsleeper_offset = 0.6\n", "s.toml: track.sleeper_offset: must be below the sleeper spacing"),
     (BASE + "[track]\nmodel = 'beam'\n[curve]\nradius = 600\n", "s.toml: track.model: the rail beam lies on straight track"),
     (RUN + "model = 'linear'\n[vehicle]\nspeed_kmh = 100\naxle_load_kn = 140\n[track]\nmodel = 'beam'\n",
      "s.toml: track.model: the linear model has a rigid rail or the co-running track"),
