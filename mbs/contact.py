@@ -164,6 +164,7 @@ class WheelRailContact:
         self.creep = creep
         self.speed = float(speed)
         self.last: ContactReading | None = None
+        self._active_for: tuple[tuple[int, int], np.ndarray | slice] = ((-1, -1), slice(0))
         self._rail_offset = 0.0
 
     def geometry(self, model: BodyModel, state: State) -> ContactGeometry:
@@ -200,7 +201,8 @@ class WheelRailContact:
             z_rail += state.z[self.rail_index]
             grad[nb + self.rail_index] += 1.0
         if self.rail_beam is not None:  # the beam's deflection under the wheel, and its slope as η's
-            rows, weights, slope = self.rail_beam.under(frame.s)
+            rows = self.rail_beam.deflection_coordinates
+            weights, slope = self.rail_beam.under(frame.s)
             z = state.z[rows]
             z_rail += float(weights @ z)
             grad += float(slope @ z) * B[0]
@@ -215,12 +217,16 @@ class WheelRailContact:
     def _active(self, model: BodyModel) -> np.ndarray | slice:
         """The coordinates the contact's force involves: the body's and its rail beam's deflection
         series W₁…W_K; all of them without a rail beam (the body's and a co-running rail mass are
-        nearly all the model has, and whole matrices add faster than scattered blocks)."""
-        if self.rail_beam is None:
-            return slice(0, model.n)
-        nb = model.frame.n
-        rows = self.rail_beam.under(0.0)[0]
-        return np.concatenate([np.arange(nb), nb + np.arange(rows.start, rows.start + self.rail_beam.n_modes)])
+        nearly all the model has, and whole matrices add faster than scattered blocks). Kept for
+        the model's sizes, which do not change along a run."""
+        if self._active_for[0] != (model.n, model.frame.n):
+            index: np.ndarray | slice = slice(0, model.n)
+            if self.rail_beam is not None:
+                nb = model.frame.n
+                rows = self.rail_beam.deflection_coordinates
+                index = np.concatenate([np.arange(nb), np.arange(nb + rows.start, nb + rows.stop)])
+            self._active_for = ((model.n, model.frame.n), index)
+        return self._active_for[1]
 
     def evaluate(self, model: BodyModel, t: float, state: State):
         g = self.geometry(model, state)
@@ -240,10 +246,9 @@ class WheelRailContact:
                 f += -self.side * flange * B
                 Bi = B[index]
                 dfdx = -k_flange * np.outer(Bi, Bi)
-        whole = isinstance(index, slice)
         if delta <= 0.0:
             self.last = ContactReading(0.0, delta, g.theta, g.x, lateral=g.lateral, flange=flange)
-            return f, None, dfdx if dfdx is None or whole else Block(index, dfdx)
+            return f, None, None if dfdx is None else Block(index, dfdx)
         root = np.sqrt(delta)
         N = self.c_h * delta * root
         stiffness = 1.5 * self.c_h * root
@@ -252,7 +257,7 @@ class WheelRailContact:
         dfdx = normal_stiffness if dfdx is None else dfdx + normal_stiffness
         if self.creep is None:
             self.last = ContactReading(N, delta, g.theta, g.x, lateral=g.lateral, flange=flange)
-            return f, None, dfdx if whole else Block(index, dfdx)
+            return f, None, Block(index, dfdx)
         V = self.speed
         A = state.rotation
         t_, l_, n_ = g.frame.tangent, g.frame.lateral, g.frame.normal
@@ -288,8 +293,6 @@ class WheelRailContact:
             dxi[0] = lam * float(np.cross(t_, n_) @ (A @ state.omega)) / V * B[1][index]
             dfdx += Si.T @ dF @ dxi
         self.last = ContactReading(N, delta, g.theta, g.x, tuple(creepages), tuple(tangential), g.lateral, flange)
-        if whole:
-            return f, dfdv, dfdx
         return f, Block(index, dfdv), Block(index, dfdx)
 
     def force_by_rail_height(self, model: BodyModel, t: float, state: State, step: float = 1e-9) -> np.ndarray:

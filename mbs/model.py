@@ -20,9 +20,10 @@ from .rotation import cross, skew
 @dataclass(frozen=True, eq=False)
 class Block:
     """A derivative matrix that is zero outside the rows and columns ``index`` of the model's
-    coordinates (k indices, or a slice of k), ``matrix`` (k, k) there. Force elements return one where their force involves a
-    few coordinates of many (a spring on the body alone, a rail beam's own coordinates), so the
-    model does not build and add an n × n matrix of zeros for each."""
+    coordinates (k indices, or a slice of k), ``matrix`` (k, k) there. Force elements return one
+    where their force involves a few coordinates of many (a spring on the body alone, a rail
+    beam's own coordinates), so the model does not build and add an n × n matrix of zeros for
+    each; a slice adds as fast as a whole matrix, scattered indices more slowly."""
 
     index: np.ndarray | slice
     matrix: np.ndarray

@@ -93,7 +93,8 @@ def pinned_pinned_frequency(beam: RailBeam) -> float:
 
 class RailBeamTrack:
     """One rail on its sleepers: a force element on the model's other coordinates z (from
-    ``offset``, :attr:`size` of them: W₁…W_K, P₁…P_K, y₁…y_{J−1}).
+    ``offset``, :attr:`size` of them: W₁…W_K, P₁…P_K, y₁…y_{J−1}; :attr:`coordinates` is their
+    slice of z, :attr:`deflection_coordinates` that of W₁…W_K).
 
     Parameters
     ----------
@@ -143,32 +144,32 @@ class RailBeamTrack:
         stiffness[y, y] += pads.ballast_stiffness
         damping[y, y] += pads.ballast_damping
         self.stiffness, self.damping = stiffness, damping
-        self._slice = slice(self.offset, self.offset + self.size)
+        self.coordinates = slice(self.offset, self.offset + self.size)
+        self.deflection_coordinates = slice(self.offset, self.offset + K)
 
-    @property
-    def end(self) -> float:
-        """Arc length (m) of the beam's far end."""
-        return self.start + self.length
-
-    def under(self, s: float) -> tuple[slice, np.ndarray, np.ndarray]:
-        """(the z slice of this rail, weights (size,), slope weights (size,) 1/m): the rail top's
-        displacement w(s) = weights · z[slice] (m, up) and slope w'(s) = slope weights · z[slice]
-        at arc length s (m). Zero off the beam."""
-        weights = np.zeros(self.size)
-        slope = np.zeros(self.size)
+    def under(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        """(weights (K,), slope weights (K,) 1/m): the rail top's displacement
+        w(s) = weights · z[deflection_coordinates] (m, up) and its slope w'(s) = slope weights ·
+        z[deflection_coordinates] at arc length s (m). Zero off the beam."""
         x = s - self.start
-        if 0.0 < x < self.length:
-            K = self.n_modes
-            weights[:K] = np.sin(self.alpha * x)
-            slope[:K] = self.alpha * np.cos(self.alpha * x)
-        return self._slice, weights, slope
+        if not 0.0 < x < self.length:
+            return np.zeros(self.n_modes), np.zeros(self.n_modes)
+        return np.sin(self.alpha * x), self.alpha * np.cos(self.alpha * x)
 
     def deflection(self, loads: list[tuple[float, float]]) -> np.ndarray:
         """(size,) the static coordinates under downward loads [(s (m), F (N)), ...]."""
         rhs = np.zeros(self.size)
         for s, force in loads:
-            rhs -= force * self.under(s)[1]
+            rhs[:self.n_modes] -= force * self.under(s)[0]
         return np.linalg.solve(self.stiffness, rhs)
+
+    def travelling_velocity(self, s: float, force: float, speed: float) -> np.ndarray:
+        """(size,) ż of the static deflection under a downward load F (N) at s (m) moving along
+        the track at ``speed`` (m/s): z = K⁻¹ (−F b(s)), so ż = V K⁻¹ (−F b'(s)), the velocities
+        of the quasi-static bowl under a rolling wheel."""
+        rhs = np.zeros(self.size)
+        rhs[:self.n_modes] = -force * self.under(s)[1]
+        return speed * np.linalg.solve(self.stiffness, rhs)
 
     def displacement(self, z: np.ndarray, x: np.ndarray) -> np.ndarray:
         """(len(x),) m: the rail's deflection at positions x (m, from the start) for this rail's
@@ -177,7 +178,7 @@ class RailBeamTrack:
 
     def evaluate(self, model, t: float, state: State):
         nb = model.frame.n
-        z, zd = state.z[self._slice], state.zd[self._slice]
+        z, zd = state.z[self.coordinates], state.zd[self.coordinates]
         f = np.zeros(model.n)
         rows = slice(nb + self.offset, nb + self.offset + self.size)
         f[rows] = -(self.stiffness @ z + self.damping @ zd)

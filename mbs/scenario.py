@@ -180,8 +180,8 @@ BEAM_MARGIN = 6.0
 
 def _rail_beam(source: str, track: dict, model: str, distance: float) -> tuple[RailBeam | None, float]:
     """The rail beam's section and layout and its length (m), from [track] with model = "beam"."""
-    beam_only = [k for k in track if k in ("sleeper_spacing", "sleeper_offset", "modes_per_span", "length") or k.startswith("rail_")
-                 and k != "rail_mass"]
+    beam_only = [k for k in track if k in ("sleeper_spacing", "sleeper_offset", "modes_per_span", "length")
+                 or (k.startswith("rail_") and k != "rail_mass")]
     if model != "beam":
         if beam_only:
             raise InputError(f"is a rail beam's (model = \"beam\"), not the {model} track's", source, f"track.{beam_only[0]}")
@@ -189,24 +189,23 @@ def _rail_beam(source: str, track: dict, model: str, distance: float) -> tuple[R
     if "rail_mass" in track:
         raise InputError("is the co-running track's; the beam's mass is rail_density x rail_area", source, "track.rail_mass")
     d = RailBeam()
+    spacing = _number(source, "track.sleeper_spacing", track.get("sleeper_spacing", d.sleeper_spacing))
+    offset = _number(source, "track.sleeper_offset", track.get("sleeper_offset", d.sleeper_offset), positive=False,
+                     minimum=0.0)
+    if not offset < spacing:
+        raise InputError(f"must be below the sleeper spacing ({spacing:g} m), got {offset:g}", source,
+                         "track.sleeper_offset")
+    per_span = track.get("modes_per_span", d.modes_per_span)
+    if isinstance(per_span, bool) or not isinstance(per_span, int) or per_span < 1:
+        raise InputError(f"must be a positive integer (the pinned-pinned mode needs 1), got {per_span!r}", source,
+                         "track.modes_per_span")
     beam = RailBeam(young=_number(source, "track.rail_young", track.get("rail_young", d.young)),
                     shear_modulus=_number(source, "track.rail_shear_modulus", track.get("rail_shear_modulus", d.shear_modulus)),
                     density=_number(source, "track.rail_density", track.get("rail_density", d.density)),
                     area=_number(source, "track.rail_area", track.get("rail_area", d.area)),
                     second_moment=_number(source, "track.rail_second_moment", track.get("rail_second_moment", d.second_moment)),
                     shear_factor=_number(source, "track.rail_shear_factor", track.get("rail_shear_factor", d.shear_factor)),
-                    sleeper_spacing=_number(source, "track.sleeper_spacing", track.get("sleeper_spacing", d.sleeper_spacing)),
-                    modes_per_span=d.modes_per_span)
-    offset = _number(source, "track.sleeper_offset", track.get("sleeper_offset", 0.0), positive=False, minimum=0.0)
-    if not offset < beam.sleeper_spacing:
-        raise InputError(f"must be below the sleeper spacing ({beam.sleeper_spacing:g} m), got {offset:g}", source,
-                         "track.sleeper_offset")
-    beam = RailBeam(**{**beam.__dict__, "sleeper_offset": offset})
-    per_span = track.get("modes_per_span", d.modes_per_span)
-    if isinstance(per_span, bool) or not isinstance(per_span, int) or per_span < 1:
-        raise InputError(f"must be a positive integer (the pinned-pinned mode needs 1), got {per_span!r}", source,
-                         "track.modes_per_span")
-    beam = RailBeam(**{**beam.__dict__, "modes_per_span": per_span})
+                    sleeper_spacing=spacing, sleeper_offset=offset, modes_per_span=per_span)
     shortest = distance + 2 * 3 * beam.sleeper_spacing
     length = _number(source, "track.length", track.get("length", distance + 2 * BEAM_MARGIN))
     if length < shortest:

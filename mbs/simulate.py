@@ -65,8 +65,9 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
         raise InputError(f"{scenario.axle_load / 1e3:g} kN is less than the wheelset's own weight "
                          f"({body.mass * GRAVITY / 1e3:.3g} kN)", scenario.source, "vehicle.axle_load_kn")
     V = scenario.speed
+    radius = float(np.mean([r.radius for r in body.rings]))
     alignment = Alignment(scenario.curve_radius, scenario.cant, scenario.curve_entry, scenario.transition,
-                          rail_depth=float(np.mean([r.radius for r in body.rings])))
+                          rail_depth=radius)
     suspension = []
     for name in journals:
         point = body.interface(name)
@@ -132,7 +133,6 @@ def build_model(body: Body, scenario: Scenario) -> WheelsetModel:
         elements += _torques(body, scenario)
     elements += contacts
     model = BodyModel(frame, elements, masses)
-    radius = float(np.mean([r.radius for r in body.rings]))
     return WheelsetModel(model, tuple(contacts), tuple(suspension), tuple(r.name for r in body.rings), tuple(journals),
                          radius, alignment)
 
@@ -209,9 +209,8 @@ def static_equilibrium(wm: WheelsetModel, speed: float = 0.0, turned: float = 0.
             z[element.rail] = z[element.sleeper] - wheel_load / p.pad_stiffness
             rail_sink = max(rail_sink, -z[element.rail])
         elif isinstance(element, RailBeamTrack):  # the wheels start at s = 0
-            rows, weights, _ = element.under(0.0)
-            z[rows] = element.deflection([(0.0, wheel_load)])
-            rail_sink = max(rail_sink, -float(weights @ z[rows]))
+            z[element.coordinates] = element.deflection([(0.0, wheel_load)])
+            rail_sink = max(rail_sink, -float(element.under(0.0)[0] @ z[element.deflection_coordinates]))
     sink += rail_sink
     p0 = np.array([np.cos(turned / 2), 0.0, np.sin(turned / 2), 0.0])
     state = rolling(State(np.array([0.0, 0.0, -sink]), p0, np.zeros(m), np.zeros(3),
@@ -284,19 +283,16 @@ def steady_rolling(wm: WheelsetModel, speed: float, step_angle: float = 1e-3) ->
 
 
 def _convected_rail(wm: WheelsetModel, state: State, speed: float) -> np.ndarray:
-    """The track velocities zd of the static deflection travelling with the wheels at ``speed``:
-    on a rail beam z = K⁻¹ (−N b(s)) under a wheel at s, so ż = V K⁻¹ (−N b'(s)), which starts the
-    beam moving as the quasi-static bowl under a rolling wheel does; the co-running track moves
-    with the wheel and stays at rest."""
+    """The track velocities zd of the static deflection travelling with the wheels at ``speed``
+    (:meth:`RailBeamTrack.travelling_velocity` under each wheel's normal force), which starts a
+    rail beam moving as the quasi-static bowl under a rolling wheel does; the co-running track
+    moves with the wheel and stays at rest."""
     zd = state.zd.copy()
     for c in wm.contacts:
         if c.rail_beam is None:
             continue
-        beam = c.rail_beam
-        x = c.geometry(wm.model, state).x
         c.evaluate(wm.model, 0.0, state)
-        rows, _, slope = beam.under(x)
-        zd[rows] += speed * np.linalg.solve(beam.stiffness, -c.last.force * slope)
+        zd[c.rail_beam.coordinates] += c.rail_beam.travelling_velocity(c.last.x, c.last.force, speed)
     return zd
 
 

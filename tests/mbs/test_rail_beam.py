@@ -156,7 +156,7 @@ def test_a_wheelset_rolling_over_the_sleepers_feels_them_at_v_over_d(tmp_path, s
     for c in wm.contacts:
         c.evaluate(wm.model, 0.0, state)
         beam = c.rail_beam
-        sink = -beam.displacement(state.z[beam.under(0.0)[0]], [c.last.x - beam.start])[0]
+        sink = -beam.displacement(state.z[beam.coordinates], [c.last.x - beam.start])[0]
         alone = -beam.displacement(beam.deflection([(c.last.x, c.last.force)]), [c.last.x - beam.start])[0]
         assert sink == pytest.approx(alone, rel=1e-6)
         loads.append(c.last.force)
