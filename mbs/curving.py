@@ -30,7 +30,7 @@ from wheelflex.errors import SolverError
 
 from .floating_frame import State
 from .rotation import quaternion_about, quaternion_multiply, rotate_body_increment
-from .simulate import GRAVITY, WheelsetModel, settle_suspension
+from .simulate import WheelsetModel, settle_suspension, static_wheel_load
 
 E_Y = np.array([0.0, 1.0, 0.0])
 E_Z = np.array([0.0, 0.0, 1.0])
@@ -76,7 +76,7 @@ def curving_equilibrium(wm: WheelsetModel, guess: State, speed: float, spin: flo
     Returns (the state with its curving velocities, the spin Ω in rad/s). SolverError when it does
     not converge."""
     n = wm.model.n
-    load = wm.model.frame.body.mass * GRAVITY + sum(abs(s.preload[2]) for s in wm.suspension)
+    load = static_wheel_load(wm) * len(wm.contacts)
     state = curving_velocities(wm, guess, speed, spin)
     steps = (1e-7, 1e-7, 1e-7, 1e-7, 1e-6 * max(abs(spin), 1.0), 1e-7)
     residual = np.full(n, np.inf)
@@ -115,8 +115,7 @@ def steady_curving(wm: WheelsetModel, speed: float, step_angle: float = 1e-3) ->
     frame = align.frame_at(0.0)
     # a first guess: the axle along the canted track's lateral axis, sunk onto the rails by the
     # Hertz deflection under the static wheel load
-    wheel_load = (model.frame.body.mass * GRAVITY + sum(abs(s.preload[2]) for s in wm.suspension)) / len(wm.contacts)
-    sink = (wheel_load / wm.contacts[0].c_h) ** (2.0 / 3.0)
+    sink = (static_wheel_load(wm) / wm.contacts[0].c_h) ** (2.0 / 3.0)
     roll = float(np.arctan2(frame.lateral[2], frame.lateral[1]))
     p0 = quaternion_about(np.array([1.0, 0.0, 0.0]), roll)
     nz = model.other_masses.size

@@ -186,6 +186,12 @@ def check_step(wm: WheelsetModel, scenario: Scenario) -> None:
                          f"({STEPS_PER_CONTACT_PERIOD} per period)", scenario.source, "run.step")
 
 
+def static_wheel_load(wm: WheelsetModel) -> float:
+    """N: the load each wheel carries at rest, the journals' preloads and the wheelset's weight
+    shared by the contacts."""
+    return (wm.model.frame.body.mass * GRAVITY + sum(abs(s.preload[2]) for s in wm.suspension)) / len(wm.contacts)
+
+
 def static_equilibrium(wm: WheelsetModel, speed: float = 0.0, turned: float = 0.0, tol: float = 1e-10,
                        max_iter: int = 60, spin: float | None = None) -> State:
     """The wheelset on its contacts under gravity and the journal loads, rolling steadily at
@@ -197,7 +203,7 @@ def static_equilibrium(wm: WheelsetModel, speed: float = 0.0, turned: float = 0.
     nz = model.other_masses.size
     nb = model.frame.n
     # a first guess: the Hertz and track deflections under the static wheel load
-    wheel_load = sum(-s.preload[2] for s in wm.suspension) / len(wm.contacts) + model.frame.body.mass * GRAVITY / len(wm.contacts)
+    wheel_load = static_wheel_load(wm)
     c = wm.contacts[0]
     sink = (wheel_load / c.c_h) ** (2.0 / 3.0)
     z = np.zeros(nz)
