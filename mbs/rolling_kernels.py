@@ -85,10 +85,10 @@ def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN):
     With the linear forces ℓ = −K(N) ξ, their resultant F = |(ℓx, ℓy)|, u = F/(μN) and the
     saturation s(u) = u − u²/3 + u³/27 (1 from u = 3), T = ε ℓ with ε = s/u; f₁₁, f₂₂ grow as
     N^(2/3), f₂₃ as N and f₃₃ as N^(4/3), so dT/dN = ε dℓ/dN + ℓ (s′u − s)/u² du/dN."""
-    T[:] = 0.0
-    dT[:] = 0.0
-    dN[:] = 0.0
     if load <= 0.0:
+        T[:] = 0.0
+        dT[:] = 0.0
+        dN[:] = 0.0
         return
     root = np.cbrt(load)  # N^(2/3) as a cube root squared rather than a general power
     per_load = 1.0 / load  # (the reciprocals once: the law runs twice a step per wheel)
@@ -108,35 +108,36 @@ def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN):
     resultant = np.sqrt(l0 * l0 + l1 * l1)  # (forces of kN: no overflow for hypot to guard)
     per_limit = 1.0 / (creep[5] * load)
     u = resultant * per_limit
-    K = ((-f11, 0.0, 0.0), (0.0, -f22, -f23), (0.0, f23, -f33))  # dℓ/dξ
+    # dℓ/dξ = K = ((−f₁₁, 0, 0), (0, −f₂₂, −f₂₃), (0, f₂₃, −f₃₃)), written out below with the
+    # saturation's part: the loops over nested tuples cost a third of the law
     if u < 1e-12:
-        T[0], T[1], T[2] = l0, l1, l2
-        for i in range(3):
-            for j in range(3):
-                dT[i, j] = K[i][j]
-        dN[0], dN[1], dN[2] = d0, d1, d2
-        return
-    if u < 3.0:
-        sat = u - u * u / 3.0 + u * u * u / 27.0
-        slope = 1.0 - 2.0 * u / 3.0 + u * u / 9.0
+        eps, deps_du, per_resultant = 1.0, 0.0, 0.0
     else:
-        sat, slope = 1.0, 0.0
-    per_u = 1.0 / u
-    eps = sat * per_u
-    deps_du = (slope * u - sat) * per_u * per_u
-    # ε by ξ: dε/dξ = dε/du du/dF dF/dξ, du/dF = 1/(μN)
-    per_resultant = 1.0 / resultant
-    dF = ((l0 * K[0][0] + l1 * K[1][0]) * per_resultant, (l0 * K[0][1] + l1 * K[1][1]) * per_resultant,
-          (l0 * K[0][2] + l1 * K[1][2]) * per_resultant)
-    lin = (l0, l1, l2)
-    for i in range(3):
-        for j in range(3):
-            dT[i, j] = eps * K[i][j] + lin[i] * deps_du * dF[j] * per_limit
+        if u < 3.0:
+            sat = u - u * u / 3.0 + u * u * u / 27.0
+            slope = 1.0 - 2.0 * u / 3.0 + u * u / 9.0
+        else:
+            sat, slope = 1.0, 0.0
+        per_u = 1.0 / u
+        eps = sat * per_u
+        deps_du = (slope * u - sat) * per_u * per_u
+        per_resultant = 1.0 / resultant
+    # ε by ξ: dε/dξ = dε/du du/dF dF/dξ, du/dF = 1/(μN), dF/dξ = (ℓx K₀ + ℓy K₁)/F
+    scale = deps_du * per_resultant * per_limit
+    dF0, dF1, dF2 = -l0 * f11 * scale, -l1 * f22 * scale, -l1 * f23 * scale
+    dT[0, 0] = -eps * f11 + l0 * dF0
+    dT[0, 1] = l0 * dF1
+    dT[0, 2] = l0 * dF2
+    dT[1, 0] = l1 * dF0
+    dT[1, 1] = -eps * f22 + l1 * dF1
+    dT[1, 2] = -eps * f23 + l1 * dF2
+    dT[2, 0] = l2 * dF0
+    dT[2, 1] = eps * f23 + l2 * dF1
+    dT[2, 2] = -eps * f33 + l2 * dF2
     du_dN = (l0 * d0 + l1 * d1) * per_resultant * per_limit - u * per_load
-    deriv = (d0, d1, d2)
-    for i in range(3):
-        T[i] = eps * lin[i]
-        dN[i] = eps * deriv[i] + lin[i] * deps_du * du_dN
+    along = deps_du * du_dN
+    T[0], T[1], T[2] = eps * l0, eps * l1, eps * l2
+    dN[0], dN[1], dN[2] = eps * d0 + l0 * along, eps * d1 + l1 * along, eps * d2 + l2 * along
 
 
 @njit(cache=True)
@@ -300,31 +301,30 @@ def _gram_times_rows(GT, C, HT, H):
 
 
 @njit(cache=True, fastmath=True)
-def _rows_times(C, Ct, H, eX, eA, eV, w_const, cx, cv, Zu, Zw, u0, wv0):
+def _rows_times(C, Ct, H, eX, eV, w_const, cx, cv, Zu, Zw, u0, wv0):
     """Zu = h²β' C H, Zw = hγ C H + h²β' C̃ H (k, k) and the rows' free positions u₀ and
-    velocities w₀ (k,) from the pieces' products eX, eA, eV (a,): C and C̃ (k, a) have a few
-    non-zeros a row, H = G_a Cᵀ (a, k). Compiled apart from the step, with fastmath, as
-    the condensation and Newton's matrix below: the three together took 6.5 % off the step."""
+    velocities w₀ (k,) from the pieces' products eX, eV (a,) with the free step's coordinates and
+    velocities: C and C̃ (k, a) have a few non-zeros a row, H = G_a Cᵀ (a, k). Compiled apart
+    from the step, with fastmath, as the condensation and Newton's matrix below: the three
+    together took 6.5 % off the step."""
     k, a = C.shape
     Zu[:] = 0.0
     Zw[:] = 0.0
     for row in range(k):
-        acc_x = acc_a = acc_v = acc_tx = acc_ta = 0.0
+        acc_x = acc_v = acc_tx = 0.0
         for p in range(a):
             cp, ctp = C[row, p], Ct[row, p]
             if cp != 0.0:
                 acc_x += cp * eX[p]
-                acc_a += cp * eA[p]
                 acc_v += cp * eV[p]
                 for col in range(k):
                     Zu[row, col] += cp * H[p, col]
             if ctp != 0.0:
                 acc_tx += ctp * eX[p]
-                acc_ta += ctp * eA[p]
                 for col in range(k):
                     Zw[row, col] += ctp * H[p, col]
-        u0[row] = acc_x + cx * acc_a
-        wv0[row] = acc_v + acc_tx + w_const[row] + cv * acc_a + cx * acc_ta
+        u0[row] = acc_x
+        wv0[row] = acc_v + acc_tx + w_const[row]
     for row in range(k):
         for col in range(k):
             Zw[row, col] = cv * Zu[row, col] + cx * Zw[row, col]
@@ -387,8 +387,8 @@ def _newton_system(law, g, Gu, Gw, Zun, Zwn, J, dg):
 
 
 @njit(cache=True, fastmath=True)
-def piece_dots(ids, X, A, V, m, nz, piece_shapes, eX, eA, eV):
-    """Eᵀ X, Eᵀ A, Eᵀ V (a,) over the active pieces, in one pass over each piece: rigid pieces read
+def piece_dots(ids, X, V, m, nz, piece_shapes, eX, eV):
+    """Eᵀ X, Eᵀ V (a,) over the active pieces, in one pass over each piece: rigid pieces read
     their coordinate, elastic ones dot their shape (piece_shapes (pieces − 6 − n_z, m)) with the
     elastic coordinates."""
     rigid = 6 + nz
@@ -396,15 +396,14 @@ def piece_dots(ids, X, A, V, m, nz, piece_shapes, eX, eA, eV):
         p = ids[i]
         if p < rigid:
             j = p if p < 6 else 6 + m + p - 6
-            eX[i], eA[i], eV[i] = X[j], A[j], V[j]
+            eX[i], eV[i] = X[j], V[j]
         else:
-            sx = sa = sv = 0.0
+            sx = sv = 0.0
             for j in range(m):
                 shape = piece_shapes[p - rigid, j]
                 sx += shape * X[6 + j]
-                sa += shape * A[6 + j]
                 sv += shape * V[6 + j]
-            eX[i], eA[i], eV[i] = sx, sa, sv
+            eX[i], eV[i] = sx, sv
 
 
 @njit(cache=True)
@@ -440,17 +439,22 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
             root = np.sqrt(delta)
             N = contact[ci, 0] * delta * root
             stiff = 1.5 * contact[ci, 0] * root
-        # dN/du over the three rows it reads: the normal row, the longitudinal (irregularity)
-        # and φ_y (defect)
-        reads = (rn, rx, rp)
-        dN = (-stiff, stiff * deta, -stiff * dr_dtheta)
+        # dN/du over the three rows it reads: the normal row (n), the longitudinal (x,
+        # irregularity) and φ_y (p, defect); written out, as the loops over tuples of rows cost
+        # 20 ns a wheel in dynamic tuple and index arithmetic
+        dn_n, dn_x, dn_p = -stiff, stiff * deta, -stiff * dr_dtheta
         g[rn] = N
         g[rx] = -N * deta
         g[rp] += N * dr_dtheta
-        for a in range(3):
-            Gu[rn, reads[a]] += dN[a]
-            Gu[rx, reads[a]] += -deta * dN[a]
-            Gu[rp, reads[a]] += dr_dtheta * dN[a]
+        Gu[rn, rn] += dn_n
+        Gu[rn, rx] += dn_x
+        Gu[rn, rp] += dn_p
+        Gu[rx, rn] -= deta * dn_n
+        Gu[rx, rx] -= deta * dn_x
+        Gu[rx, rp] -= deta * dn_p
+        Gu[rp, rn] += dr_dtheta * dn_n
+        Gu[rp, rx] += dr_dtheta * dn_x
+        Gu[rp, rp] += dr_dtheta * dn_p
         readings[ci, 0] = N
         readings[ci, 1] = delta
         readings[ci, 2] = theta
@@ -459,12 +463,15 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
             per_speed = 1.0 / speed
             xi0, xi1, xi2 = w[rx] * per_speed, w[ry] * per_speed, w[rs] * per_speed
             creep_forces_into(N, xi0, xi1, xi2, creep[ci], T, dT, dTdN)
-            rows = (rx, ry, rs)
             for a in range(3):
-                g[rows[a]] += T[a]
-                for b in range(3):
-                    Gu[rows[a], reads[b]] += dTdN[a] * dN[b]
-                    Gw[rows[a], rows[b]] += dT[a, b] * per_speed
+                row = rx + a  # the longitudinal, lateral and spin rows follow each other
+                g[row] += T[a]
+                Gu[row, rn] += dTdN[a] * dn_n
+                Gu[row, rx] += dTdN[a] * dn_x
+                Gu[row, rp] += dTdN[a] * dn_p
+                Gw[row, rx] += dT[a, 0] * per_speed
+                Gw[row, ry] += dT[a, 1] * per_speed
+                Gw[row, rs] += dT[a, 2] * per_speed
                 readings[ci, 7 + a] = T[a]
             readings[ci, 4], readings[ci, 5], readings[ci, 6] = xi0, xi1, xi2
 
@@ -714,7 +721,8 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     ids = np.zeros(a, dtype=np.int64)
     C, Ct = np.zeros((k, a)), np.zeros((k, a))
     w_const, thetas, levers = np.zeros(k), np.zeros(nc), np.zeros((nj, 3))
-    eX, eA, eV, weights = np.zeros(a), np.zeros(a), np.zeros(a), np.zeros(a)
+    eX, eV, weights = np.zeros(a), np.zeros(a), np.zeros(a)
+    free_x, free_v = np.empty(n), np.empty(n)
     H, HT, Zu, Zw = np.zeros((a, k)), np.zeros((k, a)), np.zeros((k, k)), np.zeros((k, k))
     GT, gathered = np.zeros((a, a)), np.full(a, -1, dtype=np.int64)  # G_a transposed
     g_back, history = np.zeros((2, kn)), 0  # the contacts' forces of the last two steps
@@ -739,11 +747,14 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
         # A0 = S⁻¹ (f₀ + f_u − C V₀ − K X₀), f_u the unbalance Ω² A c_radial turning with the body
         _free_response(solved_damping, solved_stiffness, predicted, velocities, A0)
         cu, su = np.cos(psi), np.sin(psi)
+        # the free step, x and ẋ if the point forces were nil: the rows read it
         for j in range(n):
             A0[j] = solved_force[j] - A0[j] + cu * unbalance_solved[0, j] + su * unbalance_solved[1, j]
+            free_x[j] = predicted[n + j] + cx * A0[j]
+            free_v[j] = predicted[j] + cv * A0[j]
         fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, w_const,
                         thetas, levers)
-        piece_dots(ids, predicted[n:], A0, predicted[:n], m, nz, piece_shapes, eX, eA, eV)
+        piece_dots(ids, free_x, free_v, m, nz, piece_shapes, eX, eV)
         # G_a = E_aᵀ S⁻¹ E_a gathered (transposed) from the table only when the active pieces change
         # (a contact passing a ring node: every few steps), then H = G_a Cᵀ, Z = C H and Z̃ = C̃ H
         changed = False
@@ -755,7 +766,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
                 for q in range(a):
                     GT[q, p] = piece_gram[ids[p], ids[q]]
         _gram_times_rows(GT, C, HT, H)
-        _rows_times(C, Ct, H, eX, eA, eV, w_const, cx, cv, Zu, Zw, u0, wv0)
+        _rows_times(C, Ct, H, eX, eV, w_const, cx, cv, Zu, Zw, u0, wv0)
         # u = u₀ + Zu g, w = w₀ + Zw g. The linear rows' forces g_L = b + β_u u_L + β_w w_L solve
         # (I − P_LL) g_L = c + P_LN g_N with P = β_u Zu_L + β_w Zw_L: g_L = e + F g_N, and the
         # contacts' rows see u_N = u₀_N + Zu_NL e + (Zu_NN + Zu_NL F) g_N (w alike)
