@@ -8,8 +8,10 @@ with v the velocities (ṙ, ω, q̇), v̇ their time derivatives and a the algor
     v₊ = v + h (1 − γ) a + h γ v̇₊
 
 and the equations of motion M(pose₊) v̇₊ + F(t₊, pose₊, v₊) = 0 solved for v̇₊ by Newton, with
-iteration matrix M + h γ ∂F/∂v + h² β' ∂F/∂pose, β' = β (1 − α_f)/(1 − α_m). The equations are met
-at the step's end (no interpolated force), so contact forces stay consistent with the pose.
+iteration matrix M + h γ ∂F/∂v + h² β' ∂F/∂pose, β' = β (1 − α_f)/(1 − α_m), factored at the step's
+first iteration and kept for its next ones (chord iterations; re-formed when they contract
+slowly). The equations are met at the step's end (no interpolated force), so contact forces stay
+consistent with the pose.
 ρ∞ (the spectral radius at infinite frequency) sets the damping of unresolved high modes:
 1 keeps every mode undamped (second order, used for the conservation checks), 0.8-0.9 removes
 what a 10 µs step cannot resolve.
@@ -21,6 +23,7 @@ from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import numpy as np
+import scipy.linalg
 
 from wheelflex.errors import SolverError
 
@@ -35,8 +38,9 @@ class Model(Protocol):
 
     n: int
 
-    def evaluate(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        ...
+    def evaluate(self, t: float, state: State, derivatives: bool = True
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        ...  # (M, F, ∂F/∂v, ∂F/∂pose); the two derivatives may be None without ``derivatives``
 
 
 @dataclass(frozen=True)
@@ -92,9 +96,23 @@ def advance_pose(state: State, delta: np.ndarray, h: float, v_new: np.ndarray, m
     )
 
 
+#: Newton's iteration matrix is factored at a step's first iteration and kept for its next ones
+#: (chord iterations) while they contract by at least this factor each; a slower contraction
+#: re-forms it from the latest derivatives. On the rail beam (416 coordinates) the step took 17-19
+#: against 25 ms with the matrix formed and factored at every iteration, at the same peak force
+REFRESH_RATE = 0.1
+#: a correction below this fraction of the tolerance ends the iteration whatever its rate (at
+#: the level of rounding the observed rate says nothing)
+ROUNDING_LEVEL = 1e-2
+
+
 def step(model: Model, t: float, h: float, state: State, vdot: np.ndarray, accel: np.ndarray,
          scheme: GeneralizedAlpha) -> StepResult:
-    """One step from t to t + h. Raises SolverError when Newton does not converge."""
+    """One step from t to t + h. Raises SolverError when Newton does not converge.
+
+    The iteration ends when the error left, estimated from the last correction δ and the
+    observed contraction rate ρ as ρ/(1 − ρ) |δ| (DASSL's test), is within the tolerance, or, at
+    the first iteration after the matrix was formed, when δ itself is."""
     am, af, beta, gamma = scheme.coefficients
     v = state.velocity
     m = state.q.size
@@ -107,20 +125,33 @@ def step(model: Model, t: float, h: float, state: State, vdot: np.ndarray, accel
     base_a = (af * vdot - am * accel) / (1 - am)
     base_delta = v + h * (0.5 - beta) * accel
     base_v = v + h * (1 - gamma) * accel
+    factor = None
+    previous = None  # the last correction's size (in tolerances) since the matrix was formed
     for iteration in range(1, scheme.max_iter + 1):
         a_new = base_a + ratio * vdot_new
         trial = advance_pose(state, base_delta + h * beta * a_new, h, base_v + h * gamma * vdot_new, m)
-        M, F, C, K = model.evaluate(t + h, trial)
+        M, F, C, K = model.evaluate(t + h, trial, derivatives=factor is None)
         residual = M @ vdot_new + F
-        S = M + (h * gamma) * C + (h * h * beta * ratio) * K
-        try:
-            correction = np.linalg.solve(S, -residual)
-        except np.linalg.LinAlgError as exc:
-            raise SolverError(f"t = {t + h:.6g} s: singular iteration matrix ({exc})") from None
+        if factor is None:
+            S = M + (h * gamma) * C + (h * h * beta * ratio) * K
+            factor = scipy.linalg.lu_factor(S, check_finite=False)
+            if not np.all(np.isfinite(factor[0])) or np.any(np.diag(factor[0]) == 0.0):
+                raise SolverError(f"t = {t + h:.6g} s: singular iteration matrix")
+            previous = None
+        correction = scipy.linalg.lu_solve(factor, -residual, check_finite=False)
         if not np.all(np.isfinite(correction)):
             raise SolverError(f"t = {t + h:.6g} s: the Newton iteration diverged (non-finite values)")
         vdot_new = vdot_new + correction
-        if np.all(np.abs(correction) <= scheme.rtol * (scale + np.abs(vdot_new)) + scheme.atol):
+        size = float(np.max(np.abs(correction) / (scheme.rtol * (scale + np.abs(vdot_new)) + scheme.atol)))
+        if previous is None:
+            converged = size <= 1.0
+        else:
+            rate = size / max(previous, 1e-300)
+            converged = size <= ROUNDING_LEVEL or (rate < 0.9 and size * rate / (1.0 - rate) <= 1.0)
+            if not converged and rate > REFRESH_RATE:
+                factor = None  # re-formed from the next iteration's derivatives
+        previous = size
+        if converged:
             a_new = base_a + ratio * vdot_new
             final = advance_pose(state, base_delta + h * beta * a_new, h, base_v + h * gamma * vdot_new, m)
             return StepResult(final, vdot_new, a_new, iteration)

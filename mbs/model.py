@@ -152,7 +152,11 @@ class BodyModel:
         self.other_masses = np.asarray(other_masses, float)
         self.n = frame.n + self.other_masses.size
 
-    def evaluate(self, t: float, state: State):
+    def evaluate(self, t: float, state: State, derivatives: bool = True):
+        """(M, F, C, K): the mass matrix, the left-hand forces and their derivatives by the
+        velocities and the pose increments (n, n); C and K are None without ``derivatives`` (a
+        chord iteration reuses its matrix: on the rail beam's 416 coordinates their dense sums
+        are most of this method's own time)."""
         nb = self.frame.n
         terms = self.frame.terms(state)
         M = np.zeros((self.n, self.n))
@@ -160,13 +164,17 @@ class BodyModel:
         M[nb:, nb:] = np.diag(self.other_masses)
         F = np.zeros(self.n)
         F[:nb] = terms.forces
-        C = np.zeros((self.n, self.n))
-        C[:nb, :nb] = terms.d_velocity
-        K = np.zeros((self.n, self.n))
-        K[:nb, 6:nb] = terms.d_elastic
+        C = K = None
+        if derivatives:
+            C = np.zeros((self.n, self.n))
+            C[:nb, :nb] = terms.d_velocity
+            K = np.zeros((self.n, self.n))
+            K[:nb, 6:nb] = terms.d_elastic
         for element in self.elements:
             f, dfdv, dfdx = element.evaluate(self, t, state)
             F -= f
+            if not derivatives:
+                continue
             for derivative, target in ((dfdv, C), (dfdx, K)):
                 if isinstance(derivative, Block):
                     i = derivative.index
