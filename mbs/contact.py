@@ -228,7 +228,7 @@ class WheelRailContact:
             self._active_for = ((model.n, model.frame.n), index)
         return self._active_for[1]
 
-    def evaluate(self, model: BodyModel, t: float, state: State):
+    def evaluate(self, model: BodyModel, t: float, state: State, derivatives: bool = True):
         g = self.geometry(model, state)
         delta = g.penetration
         f = np.zeros(model.n)
@@ -244,8 +244,9 @@ class WheelRailContact:
                 flange = k_flange * excess
                 B = g.track_jacobian[1]  # (n,) the point's lateral motion
                 f += -self.side * flange * B
-                Bi = B[index]
-                dfdx = -k_flange * np.outer(Bi, Bi)
+                if derivatives:
+                    Bi = B[index]
+                    dfdx = -k_flange * np.outer(Bi, Bi)
         if delta <= 0.0:
             self.last = ContactReading(0.0, delta, g.theta, g.x, lateral=g.lateral, flange=flange)
             return f, None, None if dfdx is None else Block(index, dfdx)
@@ -253,11 +254,12 @@ class WheelRailContact:
         N = self.c_h * delta * root
         stiffness = 1.5 * self.c_h * root
         f += -N * g.gradient
-        normal_stiffness = -stiffness * np.outer(grad, grad)
-        dfdx = normal_stiffness if dfdx is None else dfdx + normal_stiffness
+        if derivatives:
+            normal_stiffness = -stiffness * np.outer(grad, grad)
+            dfdx = normal_stiffness if dfdx is None else dfdx + normal_stiffness
         if self.creep is None:
             self.last = ContactReading(N, delta, g.theta, g.x, lateral=g.lateral, flange=flange)
-            return f, None, Block(index, dfdx)
+            return f, None, None if dfdx is None else Block(index, dfdx)
         V = self.speed
         A = state.rotation
         t_, l_, n_ = g.frame.tangent, g.frame.lateral, g.frame.normal
@@ -283,6 +285,9 @@ class WheelRailContact:
         load = N / cos_g  # the normal load on the cone's plane (N is its component along n)
         tangential, dF = self.creep.forces(load, creepages)
         f += S.T @ tangential  # the power F · (S v)
+        self.last = ContactReading(N, delta, g.theta, g.x, tuple(creepages), tuple(tangential), g.lateral, flange)
+        if not derivatives:
+            return f, None, None
         Si = S[:, index]
         dfdv = Si.T @ dF @ Si / V
         # the creep forces follow N, and ξx follows the rolling radius
@@ -292,7 +297,6 @@ class WheelRailContact:
             dxi = np.zeros((3, grad.size))
             dxi[0] = lam * float(np.cross(t_, n_) @ (A @ state.omega)) / V * B[1][index]
             dfdx += Si.T @ dF @ dxi
-        self.last = ContactReading(N, delta, g.theta, g.x, tuple(creepages), tuple(tangential), g.lateral, flange)
         return f, Block(index, dfdv), Block(index, dfdx)
 
     def force_by_rail_height(self, model: BodyModel, t: float, state: State, step: float = 1e-9) -> np.ndarray:
@@ -337,7 +341,7 @@ class CoRunningTrack:
         self.rail = rail_index
         self.sleeper = sleeper_index
 
-    def evaluate(self, model: BodyModel, t: float, state: State):
+    def evaluate(self, model: BodyModel, t: float, state: State, derivatives: bool = True):
         nb = model.frame.n
         index = np.array([nb + self.rail, nb + self.sleeper])
         p = self.p

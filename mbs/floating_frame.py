@@ -146,15 +146,17 @@ class FloatingFrame:
         return self.body.cr + (q @ self._X_by_i).reshape(self.m, 3).T
 
     # -- the equations ------------------------------------------------------------------------
-    def terms(self, state: State) -> Terms:
-        """Mass matrix, left-hand forces h(q, v) + K q + D q̇, and their derivatives (compiled)."""
+    def terms(self, state: State, derivatives: bool = True) -> Terms:
+        """Mass matrix, left-hand forces h(q, v) + K q + D q̇, and their derivatives (compiled;
+        empty (0, 0) without ``derivatives``)."""
         b = self.body
         w = np.ascontiguousarray(state.omega, dtype=float)
         K_eff = b.stiffness + w[1] ** 2 * b.geometric_stiffness if self.stiffening else b.stiffness
         M, h, C, Kq = floating_frame_terms(
             float(b.mass), b.first_moment, b.inertia_origin, b.ct, b.cr, self.s_transposed, self._P_by_i, self._P_ij,
             self.cross, self._X_by_i, self._J1_flat, self.trace_P, b.modal_mass, np.ascontiguousarray(K_eff), b.damping,
-            state.rotation, np.ascontiguousarray(state.q, dtype=float), w, np.ascontiguousarray(state.qd, dtype=float))
+            state.rotation, np.ascontiguousarray(state.q, dtype=float), w, np.ascontiguousarray(state.qd, dtype=float),
+            derivatives)
         return Terms(M, h, C, Kq)
 
     def terms_reference(self, state: State) -> Terms:

@@ -31,8 +31,10 @@ def _cross(a, b):
 
 @njit(cache=True)
 def floating_frame_terms(mass, first_moment, inertia_origin, ct, cr, s_transposed, P_by_i, P_ij, X, X_by_i,
-                         J1_flat, trace_P, modal_mass, K_eff, damping, A, q, w, qd):
-    """(M (n, n), h (n,), ∂h/∂v (n, n), ∂h/∂q (n, m)) with n = 6 + m; K_eff includes any stiffening."""
+                         J1_flat, trace_P, modal_mass, K_eff, damping, A, q, w, qd, derivatives=True):
+    """(M (n, n), h (n,), ∂h/∂v (n, n), ∂h/∂q (n, m)) with n = 6 + m; K_eff includes any stiffening.
+    Without ``derivatives`` the last two are empty (0, 0): their products over the m² and m²·9
+    tables are about half the work."""
     m = q.size
     n = 6 + m
     eye = np.eye(3)
@@ -77,6 +79,8 @@ def floating_frame_terms(mass, first_moment, inertia_origin, ct, cr, s_transpose
     h[3:6] = _cross(w, Jw) + 2 * (w * s_qd - Wqd @ w)
     if m:
         h[6:] = Ww @ w - ww * trW + 2 * (Xw.T @ qd) + K_eff @ q + damping @ qd
+    if not derivatives:
+        return M, h, np.zeros((0, 0)), np.zeros((0, 0))
 
     C = np.zeros((n, n))
     wc = _skew(w)

@@ -42,9 +42,10 @@ def point_jacobian(model: "BodyModel", state: State, x: np.ndarray, shape: np.nd
 
 
 class ForceElement(Protocol):
-    def evaluate(self, model: "BodyModel", t: float, state: State) -> tuple[np.ndarray, np.ndarray | Block | None,
-                                                                              np.ndarray | Block | None]:
-        """(f (n,), ∂f/∂v (n, n) or a Block or None, ∂f/∂pose likewise): the generalised applied force."""
+    def evaluate(self, model: "BodyModel", t: float, state: State, derivatives: bool = True
+                 ) -> tuple[np.ndarray, np.ndarray | Block | None, np.ndarray | Block | None]:
+        """(f (n,), ∂f/∂v (n, n) or a Block or None, ∂f/∂pose likewise): the generalised applied
+        force; without ``derivatives`` (a chord iteration, a reading) the two may be None."""
         ...
 
 
@@ -56,7 +57,7 @@ class Gravity:
 
     g: tuple[float, float, float] = (0.0, 0.0, -9.81)
 
-    def evaluate(self, model: "BodyModel", t: float, state: State):
+    def evaluate(self, model: "BodyModel", t: float, state: State, derivatives: bool = True):
         frame = model.frame
         b = frame.body
         g = np.asarray(self.g)
@@ -82,13 +83,15 @@ class PointSpringDamper:
     anchor_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     preload: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def evaluate(self, model: "BodyModel", t: float, state: State):
+    def evaluate(self, model: "BodyModel", t: float, state: State, derivatives: bool = True):
         L = point_jacobian(model, state, self.x, self.shape)
         anchor = np.asarray(self.x if self.anchor is None else self.anchor, float) + np.asarray(self.anchor_velocity) * t
         p = model.frame.point_position(state, self.x, self.shape)
         pd = L @ state.velocity
         k, c = np.asarray(self.stiffness, float), np.asarray(self.damping, float)
         force = -k * (p - anchor) - c * (pd - np.asarray(self.anchor_velocity)) + np.asarray(self.preload)
+        if not derivatives:
+            return L.T @ force, None, None
         body = model.frame.n  # a material point moves with the body's coordinates alone
         Lb = L[:, :body]
         index = slice(0, body)
@@ -103,7 +106,7 @@ class PointLoad:
     shape: np.ndarray
     force: Callable[[float], np.ndarray]
 
-    def evaluate(self, model: "BodyModel", t: float, state: State):
+    def evaluate(self, model: "BodyModel", t: float, state: State, derivatives: bool = True):
         L = point_jacobian(model, state, self.x, self.shape)
         return L.T @ np.asarray(self.force(t), float), None, None
 
@@ -122,7 +125,7 @@ class BodyTorque:
     axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
     rotation: np.ndarray | None = None
 
-    def evaluate(self, model: "BodyModel", t: float, state: State):
+    def evaluate(self, model: "BodyModel", t: float, state: State, derivatives: bool = True):
         f = np.zeros(model.n)
         moment = float(self.torque(t)) * np.asarray(self.axis, float)
         f[3:6] = moment
@@ -156,9 +159,9 @@ class BodyModel:
         """(M, F, C, K): the mass matrix, the left-hand forces and their derivatives by the
         velocities and the pose increments (n, n); C and K are None without ``derivatives`` (a
         chord iteration reuses its matrix: on the rail beam's 416 coordinates their dense sums
-        are most of this method's own time)."""
+        are most of this method's own time), and the frame and the elements skip theirs."""
         nb = self.frame.n
-        terms = self.frame.terms(state)
+        terms = self.frame.terms(state, derivatives)
         M = np.zeros((self.n, self.n))
         M[:nb, :nb] = terms.mass
         M[nb:, nb:] = np.diag(self.other_masses)
@@ -171,7 +174,7 @@ class BodyModel:
             K = np.zeros((self.n, self.n))
             K[:nb, 6:nb] = terms.d_elastic
         for element in self.elements:
-            f, dfdv, dfdx = element.evaluate(self, t, state)
+            f, dfdv, dfdx = element.evaluate(self, t, state, derivatives)
             F -= f
             if not derivatives:
                 continue

@@ -176,10 +176,12 @@ class RailBeamTrack:
         coordinates z (size,)."""
         return np.sin(np.outer(np.asarray(x, float), self.alpha)) @ z[:self.n_modes]
 
-    def evaluate(self, model, t: float, state: State):
+    def evaluate(self, model, t: float, state: State, derivatives: bool = True):
         nb = model.frame.n
         z, zd = state.z[self.coordinates], state.zd[self.coordinates]
         f = np.zeros(model.n)
         rows = slice(nb + self.offset, nb + self.offset + self.size)
         f[rows] = -(self.stiffness @ z + self.damping @ zd)
+        if not derivatives:
+            return f, None, None
         return f, Block(rows, -self.damping), Block(rows, -self.stiffness)

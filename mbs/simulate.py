@@ -562,7 +562,7 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
             h_used.append(h_step)
             # the readings of the converged step
             for c in wm.contacts:
-                c.evaluate(wm.model, t, state)
+                c.evaluate(wm.model, t, state, derivatives=False)
             peak = np.maximum(peak, [c.last.force for c in wm.contacts])
             if writer is not None and steps % scenario.output_every == 0:
                 writer.add(t, state, wm)

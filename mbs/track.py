@@ -297,13 +297,15 @@ class BogieSpringDamper:
         frame = self.alignment.frame_at(self.anchor[0])
         return tuple(float(c) for c in frame.axes.T @ self.load(0.0))
 
-    def evaluate(self, model, t: float, state: State):
+    def evaluate(self, model, t: float, state: State, derivatives: bool = True):
         L = point_jacobian(model, state, self.x, self.shape)
         frame, a, a_dot = self.anchor_point(t)
         T = frame.axes
         p = model.frame.point_position(state, self.x, self.shape)
         k, c = np.asarray(self.stiffness, float), np.asarray(self.damping, float)
         local = -k * (T.T @ (p - a)) - c * (T.T @ (L @ state.velocity - a_dot))
+        if not derivatives:
+            return L.T @ (T @ local + self.load(t)), None, None
         B = (T.T @ L)[:, :model.frame.n]  # (3, body): the point's motion along the frame's axes
         index = slice(0, model.frame.n)
         return (L.T @ (T @ local + self.load(t)), Block(index, -B.T @ (c[:, None] * B)),

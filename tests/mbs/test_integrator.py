@@ -131,3 +131,17 @@ def test_a_diverging_iteration_is_refused(impact):
     counting = Counting(wm.model, h, spoil=-0.7, always=True)
     with pytest.raises(SolverError, match="did not converge|diverged"):
         step(counting, t, h, state, vdot, accel, dataclasses.replace(GeneralizedAlpha(rho_inf=0.9, rtol=1e-8), max_iter=8))
+
+
+def test_the_model_without_derivatives_has_the_same_mass_and_forces(impact):
+    """A chord iteration's evaluation (no derivatives: the frame's kernel, the contacts, springs
+    and track skip theirs) gives the mass matrix and forces of the full one, bit for bit, and the
+    same contact readings."""
+    wm, state, vdot, accel, t, h = impact
+    M, F, C, K = wm.model.evaluate(t, state)
+    readings = [c.last for c in wm.contacts]
+    M0, F0, C0, K0 = wm.model.evaluate(t, state, derivatives=False)
+    assert C0 is None and K0 is None and C.shape == K.shape == M.shape
+    assert np.array_equal(M, M0) and np.array_equal(F, F0)
+    assert [dataclasses.astuple(c.last) for c in wm.contacts] == [dataclasses.astuple(r) for r in readings]
+    assert any(r.force > 0 and r.tangential != (0.0, 0.0, 0.0) for r in readings)
