@@ -77,14 +77,15 @@ def creep_forces(load, xi, creep):
 
 
 @njit(cache=True)
-def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN):
+def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN, derivatives=True):
     """Kalker's linear theory saturated after Shen, Hedrick and Elkins at the load N and the
     creepages ξ, written into T (3,), dT/dξ (3, 3) and dT/dN (3,); creep = (G a₁b₁, C₁₁, C₂₂, C₂₃,
     C₃₃, μ, G) with G the shear modulus and a₁b₁ the semi-axes' product at 1 N (a b grows as N^(2/3)).
 
     With the linear forces ℓ = −K(N) ξ, their resultant F = |(ℓx, ℓy)|, u = F/(μN) and the
     saturation s(u) = u − u²/3 + u³/27 (1 from u = 3), T = ε ℓ with ε = s/u; f₁₁, f₂₂ grow as
-    N^(2/3), f₂₃ as N and f₃₃ as N^(4/3), so dT/dN = ε dℓ/dN + ℓ (s′u − s)/u² du/dN."""
+    N^(2/3), f₂₃ as N and f₃₃ as N^(4/3), so dT/dN = ε dℓ/dN + ℓ (s′u − s)/u² du/dN. Without
+    ``derivatives`` (a chord iteration) dT and dN are left as they are."""
     if load <= 0.0:
         T[:] = 0.0
         dT[:] = 0.0
@@ -122,6 +123,9 @@ def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN):
         eps = sat * per_u
         deps_du = (slope * u - sat) * per_u * per_u
         per_resultant = 1.0 / resultant
+    if not derivatives:
+        T[0], T[1], T[2] = eps * l0, eps * l1, eps * l2
+        return
     # ε by ξ: dε/dξ = dε/du du/dF dF/dξ, du/dF = 1/(μN), dF/dξ = (ℓx K₀ + ℓy K₁)/F
     scale = deps_du * per_resultant * per_limit
     dF0, dF1, dF2 = -l0 * f11 * scale, -l1 * f22 * scale, -l1 * f23 * scale
@@ -408,21 +412,23 @@ def piece_dots(ids, X, V, m, nz, piece_shapes, eX, eV):
 
 @njit(cache=True)
 def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on, speed,
-                 g, Gu, Gw, readings, T, dT, dTdN):
+                 g, Gu, Gw, readings, T, dT, dTdN, derivatives=True):
     """The contacts' point forces g (rows 0 … 4·wheels, the last the defects' spin-angle row) of
     the rows' positions u and velocities w, their derivatives Φ_u, Φ_w over those rows, and the
     readings per wheel (N, δ, θ_c, x, ξx, ξy, φ, Fx, Fy, Mz), written into the given arrays
     (T, dT, dTdN: the creep law's scratch). These are the only non-linear laws.
 
     contact (wheels, 3): C_H, has-defect flag, has-irregularity flag; irr_grid (wheels, 2): start,
-    spacing; creep (wheels, 7) see :func:`creep_forces_into`."""
+    spacing; creep (wheels, 7) see :func:`creep_forces_into`. Without ``derivatives`` (a chord
+    iteration, which keeps its matrix) Φ_u and Φ_w are left as they are."""
     nc = contact.shape[0]
     rp = ROWS_PER_CONTACT * nc
     for i in range(rp + 1):
         g[i] = 0.0
-        for j in range(rp + 1):
-            Gu[i, j] = 0.0
-            Gw[i, j] = 0.0
+        if derivatives:
+            for j in range(rp + 1):
+                Gu[i, j] = 0.0
+                Gw[i, j] = 0.0
     readings[:] = 0.0
     for ci in range(nc):
         rn, rx, ry, rs = 4 * ci, 4 * ci + 1, 4 * ci + 2, 4 * ci + 3
@@ -446,6 +452,20 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
         g[rn] = N
         g[rx] = -N * deta
         g[rp] += N * dr_dtheta
+        readings[ci, 0] = N
+        readings[ci, 1] = delta
+        readings[ci, 2] = theta
+        readings[ci, 3] = u[rx]
+        if creep_on and N > 0.0:  # as the full model: no creepages where the wheel is off the rail
+            per_speed = 1.0 / speed
+            xi0, xi1, xi2 = w[rx] * per_speed, w[ry] * per_speed, w[rs] * per_speed
+            creep_forces_into(N, xi0, xi1, xi2, creep[ci], T, dT, dTdN, derivatives)
+            for a in range(3):
+                g[rx + a] += T[a]  # the longitudinal, lateral and spin rows follow each other
+                readings[ci, 7 + a] = T[a]
+            readings[ci, 4], readings[ci, 5], readings[ci, 6] = xi0, xi1, xi2
+        if not derivatives:
+            continue
         Gu[rn, rn] += dn_n
         Gu[rn, rx] += dn_x
         Gu[rn, rp] += dn_p
@@ -455,25 +475,16 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
         Gu[rp, rn] += dr_dtheta * dn_n
         Gu[rp, rx] += dr_dtheta * dn_x
         Gu[rp, rp] += dr_dtheta * dn_p
-        readings[ci, 0] = N
-        readings[ci, 1] = delta
-        readings[ci, 2] = theta
-        readings[ci, 3] = u[rx]
-        if creep_on and N > 0.0:  # as the full model: no creepages where the wheel is off the rail
+        if creep_on and N > 0.0:
             per_speed = 1.0 / speed
-            xi0, xi1, xi2 = w[rx] * per_speed, w[ry] * per_speed, w[rs] * per_speed
-            creep_forces_into(N, xi0, xi1, xi2, creep[ci], T, dT, dTdN)
             for a in range(3):
-                row = rx + a  # the longitudinal, lateral and spin rows follow each other
-                g[row] += T[a]
+                row = rx + a
                 Gu[row, rn] += dTdN[a] * dn_n
                 Gu[row, rx] += dTdN[a] * dn_x
                 Gu[row, rp] += dTdN[a] * dn_p
                 Gw[row, rx] += dT[a, 0] * per_speed
                 Gw[row, ry] += dT[a, 1] * per_speed
                 Gw[row, rs] += dT[a, 2] * per_speed
-                readings[ci, 7 + a] = T[a]
-            readings[ci, 4], readings[ci, 5], readings[ci, 6] = xi0, xi1, xi2
 
 
 @njit(cache=True)
@@ -796,7 +807,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             _matvec(Zun, g[:kn], u, True)
             _matvec(Zwn, g[:kn], w, True)
             contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on,
-                         speed, law, Gu, Gw, readings, T, dT, dTdN)
+                         speed, law, Gu, Gw, readings, T, dT, dTdN, it != 1)
             if it == 1:
                 # the second iteration with the first's factor of J (a chord step): the first
                 # correction barely moves the law derivatives, so the second converges as Newton's
