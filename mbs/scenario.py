@@ -33,6 +33,7 @@ poisson = 0.28
 conicity = 0.0          # tan of the tread's cone angle (equivalent conicity), 0 for a cylindrical tread
 flange_clearance = 0.0075   # m, lateral play of a centred wheel to flange contact; "none": no flange
 flange_stiffness = 4.0e7    # N/m, lateral stiffness of the rail against the flange
+flange_angle_deg = 70.0     # the flange's angle, for Nadal's Y/Q limit (the contact model has no flange slope)
 
 [curve]                 # optional: the track curves; from the start (the run starts in steady curving)
 radius = 600.0          # m, > 0 curving to the left, < 0 to the right
@@ -87,7 +88,7 @@ _KNOWN = {
     "vehicle": {"speed_kmh", "axle_load_kn", "traction_torque_knm", "torque_at"},
     "suspension": {"stiffness", "damping"},
     "contact": {"hertz", "creep", "friction", "rail_head_radius", "wheel_profile_radius", "young", "poisson",
-                "conicity", "flange_clearance", "flange_stiffness"},
+                "conicity", "flange_clearance", "flange_stiffness", "flange_angle_deg"},
     "curve": {"radius", "cant_mm", "entry", "transition"},
     "track": {"model", "rail_mass", "pad_stiffness", "pad_damping", "sleeper_mass", "ballast_stiffness",
               "ballast_damping", "sleeper_spacing", "sleeper_offset", "modes_per_span", "length", "rail_young", "rail_shear_modulus",
@@ -137,6 +138,7 @@ class Scenario:
     conicity: float = 0.0
     flange_clearance: float | None = 0.0075  # m; None: no flange contact
     flange_stiffness: float = 4.0e7  # N/m
+    flange_angle_deg: float = 70.0  # for Nadal's limit of Y/Q (mbs.safety)
     curve_radius: float = math.inf  # m, signed (> 0 to the left); inf: straight track
     cant: float = 0.0  # rad
     curve_entry: float = 0.0  # m of straight before the transition
@@ -302,6 +304,9 @@ def read_scenario(path: str | Path) -> Scenario:
     clearance_value = contact.get("flange_clearance", 0.0075)
     clearance = None if clearance_value == "none" else _number(source, "contact.flange_clearance", clearance_value)
     flange_stiffness = _number(source, "contact.flange_stiffness", contact.get("flange_stiffness", 4.0e7))
+    flange_angle = _number(source, "contact.flange_angle_deg", contact.get("flange_angle_deg", 70.0))
+    if not flange_angle < 90.0:
+        raise InputError(f"must be below 90 degrees, got {flange_angle}", source, "contact.flange_angle_deg")
     curve = data.get("curve", {})
     radius, cant, entry, transition = math.inf, 0.0, 0.0, 0.0
     if "curve" in data:
@@ -395,7 +400,7 @@ def read_scenario(path: str | Path) -> Scenario:
                     tolerance=tolerance, model=model_kind, suspension_stiffness=k, suspension_damping=c,
                     hertz=hertz, creep=creep, friction=friction, rail_head_radius=rail_head,
                     wheel_profile_radius=profile, young=young, poisson=poisson, conicity=conicity,
-                    flange_clearance=clearance, flange_stiffness=flange_stiffness, curve_radius=radius, cant=cant,
+                    flange_clearance=clearance, flange_stiffness=flange_stiffness, flange_angle_deg=flange_angle, curve_radius=radius, cant=cant,
                     curve_entry=entry, transition=transition,
                     traction_torque=torque, torque_at=tuple(torque_at), track=model, track_parameters=params,
                     rail_beam=beam, rail_beam_length=beam_length, irregularity=irregularity, defects=tuple(defects), fatigue=fatigue)

@@ -31,6 +31,7 @@ from .floating_frame import FloatingFrame, State
 from .integrator import GeneralizedAlpha, StepControl, adaptive_step, initial_acceleration, step
 from .model import BodyModel, BodyTorque, Gravity, PointSpringDamper
 from .rail_beam import RailBeamTrack, beam_layout
+from .safety import running_safety, wheel_forces
 from .scenario import Scenario
 from .track import Alignment, BogieSpringDamper
 
@@ -464,6 +465,38 @@ def _attributes(body: Body, scenario: Scenario) -> dict:
             "labels": json.dumps(list(body.labels))}
 
 
+class _WheelForces:
+    """Each wheel's Y and Q (:func:`mbs.safety.wheel_forces`) at every step of a run (the full
+    model) or every recorded sample (the linear one, whose kernel keeps no history), for the
+    running safety figures."""
+
+    def __init__(self, wm: WheelsetModel) -> None:
+        self.sides = np.array([c.side for c in wm.contacts])
+        self.conicity = [c.conicity for c in wm.contacts]
+        self.t: list[float] = []
+        self.rows: list[list[tuple[float, float, float]]] = []
+
+    def add(self, t: float, readings) -> None:
+        self.t.append(t)
+        self.rows.append([(r.force, r.tangential[1], r.flange) for r in readings])
+
+    def add_samples(self, samples: dict[str, np.ndarray]) -> None:
+        normal = samples["contact/normal_force"]
+        lateral = samples["contact/tangential_force"][..., 1] if "contact/tangential_force" in samples else np.zeros_like(normal)
+        flange = samples.get("contact/flange_force", np.zeros_like(normal))
+        self.t.extend(samples["time"].tolist())
+        self.rows.extend(np.stack([normal, lateral, flange], axis=-1).tolist())
+
+    def safety(self, scenario: Scenario) -> dict:
+        rows = np.asarray(self.rows, float).reshape(len(self.t), self.sides.size, 3)
+        YQ = [wheel_forces(rows[:, i, 0], rows[:, i, 1], rows[:, i, 2], side, lam)
+              for i, (side, lam) in enumerate(zip(self.sides, self.conicity))]
+        Y = np.stack([y for y, _ in YQ], axis=1)
+        Q = np.stack([q for _, q in YQ], axis=1)
+        return running_safety(scenario.speed * np.asarray(self.t), Y, Q, self.sides, scenario.axle_load,
+                              scenario.flange_angle_deg, scenario.friction)
+
+
 def steady_curving_summary(wm: WheelsetModel, state: State, scenario: Scenario) -> dict:
     """The steady curving state's figures, from the contacts' last readings: {"steady_curving":
     {"attack_angle_rad", "lateral_offset_m" per wheel, "flange_force_n", "adhesion_used" (|F|/μN,
@@ -491,7 +524,12 @@ def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: S
         writer.add_samples(linear_rolling.first_sample(lin, x, v))
     n = scenario.n_steps
 
+    forces = _WheelForces(wm)
+    forces.add(0.0, [c.last for c in wm.contacts])
+
     def on_chunk(samples, done):
+        if samples is not None:
+            forces.add_samples(samples)
         if writer is not None and samples is not None:
             writer.add_samples(samples)
         if progress is not None:
@@ -503,7 +541,7 @@ def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: S
     return {"static_force_n": static_forces, "peak_force_n": summary["peak_force_n"], "steps": n,
             "rejected_steps": 0, "smallest_step_s": h, "largest_step_s": h,
             "newton_iterations": summary["newton_iterations"], "final_time_s": n * h,
-            "wheels": list(wm.wheel_names), "model": "linear"}
+            "wheels": list(wm.wheel_names), "model": "linear", "running_safety": forces.safety(scenario)}
 
 
 def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
@@ -536,6 +574,8 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
         writer = ResultWriter(output, wm, _attributes(body, scenario))
         writer.add(0.0, state, wm)
     peak = np.zeros(len(wm.contacts))
+    forces = _WheelForces(wm)
+    forces.add(0.0, [c.last for c in wm.contacts])
     iterations = 0
     n = scenario.n_steps
     control = None
@@ -564,6 +604,7 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
             for c in wm.contacts:
                 c.evaluate(wm.model, t, state, derivatives=False)
             peak = np.maximum(peak, [c.last.force for c in wm.contacts])
+            forces.add(t, [c.last for c in wm.contacts])
             if writer is not None and steps % scenario.output_every == 0:
                 writer.add(t, state, wm)
             if progress is not None:
@@ -572,4 +613,5 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
                 break
     return {"static_force_n": static_forces, "peak_force_n": peak.tolist(), "steps": steps,
             "rejected_steps": rejected, "smallest_step_s": float(min(h_used)), "largest_step_s": float(max(h_used)),
-            "newton_iterations": iterations, "final_time_s": t, "wheels": list(wm.wheel_names), **curving}
+            "newton_iterations": iterations, "final_time_s": t, "wheels": list(wm.wheel_names), **curving,
+            "running_safety": forces.safety(scenario)}

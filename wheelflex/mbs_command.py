@@ -151,10 +151,29 @@ def _run_simulate(args: argparse.Namespace) -> int:
         for name, shift, flange, used in zip(summary["wheels"], steady["lateral_offset_m"], steady["flange_force_n"],
                                              steady["adhesion_used"]):
             print(f"          {name}: shift {shift * 1e3:+.2f} mm, flange {flange / 1e3:.2f} kN, adhesion used {used:.2f}")
+    _print_safety(summary)
     print(f"results   {args.output}")
     if args.json:
         write_json(args.json, summary)
     return 0
+
+
+def _print_safety(summary: dict) -> None:
+    """The running safety line: Y/Q per wheel and ΣY, as 2 m means against Nadal's and
+    Prud'homme's limits (mbs.safety), or their raw peaks when the run is shorter than 2 m."""
+    safety = summary.get("running_safety")
+    if not safety:
+        return
+    judged = safety["safe"] is not None
+    ratios = safety["y_over_q_2m_max"] if judged else safety["y_over_q_max"]
+    shift = safety["track_shift_force_2m_max_n"] if judged else safety["track_shift_force_max_n"]
+    wheels = ", ".join(f"{name} {'lifted' if r is None else f'{r:.2f}'}" for name, r in zip(summary["wheels"], ratios))
+    lifts = sum(safety["wheel_lift_samples"])
+    verdict = ("within both limits" if safety["safe"] else "OVER A LIMIT" if judged
+               else "not judged: the run is shorter than 2 m")
+    print(f"safety    Y/Q{' (2 m)' if judged else ''} {wheels} (Nadal {safety['nadal_limit']:.2f}); "
+          f"ΣY{' (2 m)' if judged else ''} {shift / 1e3:.2f} kN (Prud'homme {safety['prudhomme_limit_n'] / 1e3:.1f} kN)"
+          f"{f'; wheel lift in {lifts} samples' if lifts else ''}: {verdict}")
 
 
 def _run_frf(args: argparse.Namespace) -> int:

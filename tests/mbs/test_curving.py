@@ -326,7 +326,10 @@ def test_commands_on_a_curve(tmp_path, capsys):
     steady = json.loads(summary.read_text())["steady_curving"]
     assert all(-0.01 < shift < 0 for shift in steady["lateral_offset_m"]) and steady["flange_force_n"] == [0.0, 0.0]
     assert all(0 < used < 1 for used in steady["adhesion_used"])
-    assert "curve     R = 500 m, attack angle" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "curve     R = 500 m, attack angle" in printed
+    # a 0.001 s run is 2.2 cm of track: Y/Q and ΣY are shown as peaks, not judged on 2 m means
+    assert "safety    Y/Q tread_ring_left" in printed and "not judged: the run is shorter than 2 m" in printed
     with h5py.File(out) as f:
         assert f.attrs["complete"] and np.all(f["contact/lateral_offset"][:] < 0)
     report = tmp_path / "report.html"
