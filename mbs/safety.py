@@ -81,16 +81,19 @@ def running_safety(distance: np.ndarray, Y: np.ndarray, Q: np.ndarray, sides: np
     "y_over_q_2m_max" (per wheel, the largest 2 m mean of Y/Q over the samples on the rail; None
     if the run is shorter than 2 m), "nadal_limit", "track_shift_force_max_n" (|ΣY|),
     "track_shift_force_2m_max_n", "prudhomme_limit_n", "wheel_lift_samples" (per wheel, Q ≤ 0),
-    "safe" (no lift and both 2 m means within their limits; None if the run is shorter than
-    2 m)}. distance (k,) m travelled; Y, Q (k, wheels) N; sides (wheels,) σ."""
+    "longest_lift_m" (per wheel, the longest stretch off the rail), "safe" (both 2 m means within
+    their limits; None if the run is shorter than 2 m)}. distance (k,) m travelled; Y, Q
+    (k, wheels) N; sides (wheels,) σ.
+
+    A lift is reported, not judged: a flat at speed lifts its wheel for a few centimetres of track
+    at each blow, which no flange climbs in; a lift over metres shows in the means as well."""
     Y, Q = np.asarray(Y, float), np.asarray(Q, float)
     lifted = Q <= 0.0
     on = (~lifted).astype(float)
     ratio = np.where(lifted, 0.0, Y / np.where(lifted, 1.0, Q))
     shift = Y @ np.asarray(sides, float)
     nadal, prudhomme = nadal_limit(flange_angle_deg, friction), prudhomme_limit(axle_load_n)
-    # a lifted wheel has no Y/Q: the means are over the stretches it touches its rail (and a lift
-    # is unsafe by itself)
+    # a lifted wheel has no Y/Q: the means are over the stretches it touches its rail
     weight = sliding_mean(distance, on)
     ratio_2m = sliding_mean(distance, ratio) / np.where(weight > 0.0, weight, np.nan)
     shift_2m = sliding_mean(distance, shift)
@@ -105,5 +108,20 @@ def running_safety(distance: np.ndarray, Y: np.ndarray, Q: np.ndarray, sides: np
             "track_shift_force_max_n": float(np.abs(shift).max()) if shift.size else 0.0,
             "track_shift_force_2m_max_n": shift_max, "prudhomme_limit_n": prudhomme,
             "wheel_lift_samples": [int(c.sum()) for c in lifted.T],
-            "safe": None if not full else bool(not lifted.any() and all(r is not None and r <= nadal for r in ratio_max)
+            "longest_lift_m": [_longest_run(np.asarray(distance, float), c) for c in lifted.T],
+            "safe": None if not full else bool(all(r is not None and r <= nadal for r in ratio_max)
                                                and shift_max <= prudhomme)}
+
+
+def _longest_run(distance: np.ndarray, flags: np.ndarray) -> float:
+    """The longest stretch (m) over which ``flags`` hold, from the first sample of each run of
+    them to the sample after it."""
+    longest, start = 0.0, None
+    for i, flag in enumerate(flags):
+        if flag and start is None:
+            start = i
+        elif not flag and start is not None:
+            longest, start = max(longest, float(distance[i] - distance[start])), None
+    if start is not None:
+        longest = max(longest, float(distance[-1] - distance[start]))
+    return longest

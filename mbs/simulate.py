@@ -468,32 +468,45 @@ def _attributes(body: Body, scenario: Scenario) -> dict:
 class _WheelForces:
     """Each wheel's Y and Q (:func:`mbs.safety.wheel_forces`) at every step of a run (the full
     model) or every recorded sample (the linear one, whose kernel keeps no history), for the
-    running safety figures."""
+    running safety figures: (N, F_y, F_flange) per wheel in an array that doubles as it fills
+    (48 bytes a step for two wheels: a 10 s run at 10 µs holds 48 MB)."""
 
     def __init__(self, wm: WheelsetModel) -> None:
         self.sides = np.array([c.side for c in wm.contacts])
         self.conicity = [c.conicity for c in wm.contacts]
-        self.t: list[float] = []
-        self.rows: list[list[tuple[float, float, float]]] = []
+        self.size = 0
+        self.t = np.zeros(1024)
+        self.rows = np.zeros((1024, self.sides.size, 3))
+
+    def _room(self, count: int) -> None:
+        if self.size + count > self.t.size:
+            capacity = max(2 * self.t.size, self.size + count)
+            self.t = np.resize(self.t, capacity)
+            self.rows = np.resize(self.rows, (capacity, *self.rows.shape[1:]))
 
     def add(self, t: float, readings) -> None:
-        self.t.append(t)
-        self.rows.append([(r.force, r.tangential[1], r.flange) for r in readings])
+        self._room(1)
+        self.t[self.size] = t
+        self.rows[self.size] = [(r.force, r.tangential[1], r.flange) for r in readings]
+        self.size += 1
 
     def add_samples(self, samples: dict[str, np.ndarray]) -> None:
         normal = samples["contact/normal_force"]
         lateral = samples["contact/tangential_force"][..., 1] if "contact/tangential_force" in samples else np.zeros_like(normal)
         flange = samples.get("contact/flange_force", np.zeros_like(normal))
-        self.t.extend(samples["time"].tolist())
-        self.rows.extend(np.stack([normal, lateral, flange], axis=-1).tolist())
+        count = normal.shape[0]
+        self._room(count)
+        self.t[self.size:self.size + count] = samples["time"]
+        self.rows[self.size:self.size + count] = np.stack([normal, lateral, flange], axis=-1)
+        self.size += count
 
     def safety(self, scenario: Scenario) -> dict:
-        rows = np.asarray(self.rows, float).reshape(len(self.t), self.sides.size, 3)
+        rows = self.rows[:self.size]
         YQ = [wheel_forces(rows[:, i, 0], rows[:, i, 1], rows[:, i, 2], side, lam)
               for i, (side, lam) in enumerate(zip(self.sides, self.conicity))]
         Y = np.stack([y for y, _ in YQ], axis=1)
         Q = np.stack([q for _, q in YQ], axis=1)
-        return running_safety(scenario.speed * np.asarray(self.t), Y, Q, self.sides, scenario.axle_load,
+        return running_safety(scenario.speed * self.t[:self.size], Y, Q, self.sides, scenario.axle_load,
                               scenario.flange_angle_deg, scenario.friction)
 
 
@@ -547,7 +560,8 @@ def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: S
 def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
              progress: Callable[[int, int], None] | None = None) -> dict:
     """Run a scenario. Returns a summary (peak and static contact forces per wheel, steps,
-    Newton iterations) and, with ``output``, writes the results file."""
+    Newton iterations, the running safety of :func:`mbs.safety.running_safety`) and, with
+    ``output``, writes the results file."""
     wm = build_model(body, scenario)
     check_step(wm, scenario)
     # a run on a curve from the start starts in steady curving; one with a straight before the

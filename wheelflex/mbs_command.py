@@ -169,11 +169,12 @@ def _print_safety(summary: dict) -> None:
     shift = safety["track_shift_force_2m_max_n"] if judged else safety["track_shift_force_max_n"]
     wheels = ", ".join(f"{name} {'lifted' if r is None else f'{r:.2f}'}" for name, r in zip(summary["wheels"], ratios))
     lifts = sum(safety["wheel_lift_samples"])
+    longest = max(safety["longest_lift_m"]) * 1e3
     verdict = ("within both limits" if safety["safe"] else "OVER A LIMIT" if judged
                else "not judged: the run is shorter than 2 m")
     print(f"safety    Y/Q{' (2 m)' if judged else ''} {wheels} (Nadal {safety['nadal_limit']:.2f}); "
           f"ΣY{' (2 m)' if judged else ''} {shift / 1e3:.2f} kN (Prud'homme {safety['prudhomme_limit_n'] / 1e3:.1f} kN)"
-          f"{f'; wheel lift in {lifts} samples' if lifts else ''}: {verdict}")
+          f"{f'; wheels off the rail in {lifts} samples, longest {longest:.0f} mm' if lifts else ''}: {verdict}")
 
 
 def _run_frf(args: argparse.Namespace) -> int:

@@ -95,8 +95,8 @@ def test_y_and_q_are_the_contact_forces_on_the_rail(rigid, tmp_path, conicity):
 
 def test_running_safety_flags_what_exceeds_a_limit():
     """Synthetic histories over 4 m: a Y/Q over Nadal's limit for 0.5 m only passes the 2 m mean
-    and not the raw peak; held for 2 m it fails; a lifted wheel fails by itself; a track shift
-    force over Prud'homme's fails."""
+    and not the raw peak; held for 2 m it fails; a wheel lifted for 1 cm is reported, not judged;
+    a track shift force over Prud'homme's fails."""
     s = np.linspace(0.0, 4.0, 4001)
     Q = np.full((s.size, 2), 70e3)
     sides = np.array([1.0, -1.0])
@@ -115,8 +115,9 @@ def test_running_safety_flags_what_exceeds_a_limit():
     assert run(Y)["safe"] is False
     lifted = Q.copy()
     lifted[2000:2010, 0] = 0.0
-    figures = run(np.zeros_like(Y), lifted)
-    assert figures["wheel_lift_samples"] == [10, 0] and figures["safe"] is False
+    figures = run(np.zeros_like(Y), lifted)  # a lift is reported (1 cm of track here), not judged
+    assert figures["wheel_lift_samples"] == [10, 0] and figures["safe"] is True
+    assert figures["longest_lift_m"][0] == pytest.approx(0.01) and figures["longest_lift_m"][1] == 0.0
     push = np.zeros_like(Y)
     push[:, 0] = 1.2 * prudhomme_limit(140e3)  # the left wheel pushing its rail outwards (left)
     figures = run(push)
