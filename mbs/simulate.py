@@ -334,7 +334,8 @@ class ResultWriter:
     ``journal_force`` (k, journals, 3) N, the suspension force on the wheelset; with
     ``lateral`` (the full model), ``contact/lateral_offset`` (k, wheels) m, the wheel's shift to
     the left from its rail, and ``contact/flange_force`` (k, wheels) N. Datasets with no columns
-    (q of a rigid wheelset, z of a rigid track) are left out."""
+    (q of a rigid wheelset, z of a rigid track) are left out. The ``contact`` group's attributes
+    ``wheels`` and ``sides`` (σ, +1 left, −1 right) are JSON lists."""
 
     def __init__(self, target: str | Path, wm: WheelsetModel, attrs: dict, block: int = 256,
                  lateral: bool = True) -> None:
@@ -365,6 +366,7 @@ class ResultWriter:
         self.datasets = {name: f.create_dataset(name, (0, *shape), maxshape=(None, *shape), dtype="f8",
                                                 chunks=(block, *shape)) for name, shape in shapes.items()}
         f["contact"].attrs["wheels"] = json.dumps(list(wm.wheel_names))
+        f["contact"].attrs["sides"] = json.dumps([c.side for c in wm.contacts])  # σ: +1 left, −1 right
         f.attrs["journals"] = json.dumps(list(wm.journal_names))
         self.block = block
         self.buffer: dict[str, list] = {name: [] for name in shapes}

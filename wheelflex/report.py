@@ -58,6 +58,7 @@ class RunSection:
     contact_png: bytes
     stress_rows: list[dict] | None
     stress_png: bytes | None
+    safety: dict | None = None  # mbs.safety.running_safety of the recorded samples
 
 
 def _png(draw, *args, **kwargs) -> bytes:
@@ -109,11 +110,23 @@ def run_section(body_path: str, result_path: str) -> RunSection:
             lateral = f["contact/lateral_offset"][:] if "lateral_offset" in f["contact"] else None
             flange = f["contact/flange_force"][:] if "flange_force" in f["contact"] else None
             wheels = json.loads(f["contact"].attrs["wheels"])
+            sides = json.loads(f["contact"].attrs["sides"]) if "sides" in f["contact"].attrs else None
             q = f["q"][:] if "q" in f else None
             spin = f["omega"][:, 1]
     except OSError as exc:
         raise InputError(f"cannot read the results ({exc})", result_path) from None
     contact = _png(plot_contact_forces, time, normal, wheels, tangential=tangential, lateral=lateral, flange=flange)
+    safety = None
+    if sides is not None:  # (files written before the sides were stored have no running safety)
+        from mbs.safety import running_safety, wheel_forces
+
+        creep_y = np.zeros_like(normal) if tangential is None else tangential[..., 1]
+        flanges = np.zeros_like(normal) if flange is None else flange
+        YQ = [wheel_forces(normal[:, i], creep_y[:, i], flanges[:, i], side, scenario.get("conicity", 0.0))
+              for i, side in enumerate(sides)]
+        safety = running_safety(scenario["speed"] * time, np.stack([y for y, _ in YQ], axis=1),
+                                np.stack([q_ for _, q_ in YQ], axis=1), np.asarray(sides), scenario["axle_load"],
+                                scenario.get("flange_angle_deg", 70.0), scenario["friction"])
     rows = stress_png = None
     if q is not None:
         body = load_body(body_path, modes=scenario.get("modes"))
@@ -121,7 +134,8 @@ def run_section(body_path: str, result_path: str) -> RunSection:
             sections = axle_stress(body, q, spin)
             rows = section_rows(body, sections, scenario["speed"] * float(time[-1] - time[0]) / 1e3)
             stress_png = _png(plot_axle_stress, time, sections)
-    return RunSection(result_path, scenario, [float(v) for v in normal.max(axis=0)], wheels, contact, rows, stress_png)
+    return RunSection(result_path, scenario, [float(v) for v in normal.max(axis=0)], wheels, contact, rows, stress_png,
+                      safety)
 
 
 def write_report(body_path: str, result_paths: Sequence[str], output: str, speeds_rad_s: np.ndarray | None = None,
@@ -187,6 +201,16 @@ def write_report(body_path: str, result_paths: Sequence[str], output: str, speed
                 ("track", sc["track"]), ("creep forces", "Kalker + Shen–Hedrick–Elkins" if sc.get("creep") else "none"),
                 ("defects", defects), ("duration", f"{sc['duration'] * 1e3:.1f} ms")]
         info += [(f"peak normal force, {w}", f"{p / 1e3:.1f} kN") for w, p in zip(run.wheels, run.peaks)]
+        if run.safety is not None:  # from the recorded samples
+            s = run.safety
+            judged = s["safe"] is not None
+            ratios = s["y_over_q_2m_max"] if judged else s["y_over_q_max"]
+            what = "2 m mean" if judged else "peak; the run is shorter than 2 m"
+            info += [(f"Y/Q ({what}), {w}", "off the rail" if r is None else f"{r:.2f} (Nadal {s['nadal_limit']:.2f})")
+                     for w, r in zip(run.wheels, ratios)]
+            shift = s["track_shift_force_2m_max_n"] if judged else s["track_shift_force_max_n"]
+            info.append((f"track shift force ΣY ({what})", f"{shift / 1e3:.1f} kN (Prud'homme {s['prudhomme_limit_n'] / 1e3:.1f} kN)"))
+            info.append(("running safety", "within both limits" if s["safe"] else "OVER A LIMIT" if judged else "not judged"))
         parts.append(f"<h2>Run {html.escape(os.path.basename(run.path))}</h2>" + _table(("quantity", "value"), info, left=2)
                      + _img(run.contact_png, "contact forces"))
         if run.stress_rows is not None:

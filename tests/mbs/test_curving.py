@@ -334,7 +334,11 @@ def test_commands_on_a_curve(tmp_path, capsys):
         assert f.attrs["complete"] and np.all(f["contact/lateral_offset"][:] < 0)
     report = tmp_path / "report.html"
     assert main(["report", str(wheelset_file()), str(out), "-o", str(report)]) == 0
-    assert "data:image/png;base64" in report.read_text()
+    page = report.read_text()
+    assert "data:image/png;base64" in page
+    # the running safety of the recorded samples: peaks, as the run is shorter than 2 m
+    assert "Y/Q (peak; the run is shorter than 2 m), tread_ring_right" in page and "Nadal 1.34" in page
+    assert "track shift force" in page and "not judged" in page
     capsys.readouterr()
     assert main(["frf", str(wheelset_file()), sc.source, "--json", str(tmp_path / "frf.json")]) == 2
     assert "curve: the FRF linearises about steady rolling on straight track" in capsys.readouterr().err

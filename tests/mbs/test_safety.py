@@ -15,6 +15,7 @@ from mbs.simulate import build_model, simulate
 from mbs.curving import steady_curving
 from spinning_bodies import wheelset_file
 from wheelflex.errors import InputError
+from wheelflex.report import run_section, write_report
 
 CURVE = """
 [run]
@@ -132,13 +133,21 @@ def test_a_curve_run_reports_its_running_safety(rigid, tmp_path):
     path = tmp_path / "curve.toml"
     path.write_text(CURVE.format(duration=0.12, conicity=0.1).replace("[contact]", "[contact]\nflange_angle_deg = 65"))
     sc = read_scenario(path)
-    summary = simulate(rigid, sc, None)
+    out = tmp_path / "curve.h5"
+    summary = simulate(rigid, sc, out)
     safety = summary["running_safety"]
     assert safety["nadal_limit"] == pytest.approx(nadal_limit(65.0, sc.friction))
     assert len(safety["y_over_q_2m_max"]) == 2 and all(0.0 < r < safety["nadal_limit"] for r in safety["y_over_q_2m_max"])
     assert safety["y_over_q_max"][1] >= safety["y_over_q_2m_max"][1]
     assert 0.0 < safety["track_shift_force_2m_max_n"] < safety["prudhomme_limit_n"]
     assert safety["safe"] is True
+    # the report judges the recorded samples (every 20th step) alike
+    section = run_section(str(wheelset_file()), str(out))
+    assert section.safety["safe"] is True
+    assert section.safety["y_over_q_2m_max"] == pytest.approx(safety["y_over_q_2m_max"], rel=0.02)
+    report = tmp_path / "report.html"
+    write_report(str(wheelset_file()), [str(out)], str(report))
+    assert "Y/Q (2 m mean), tread_ring_left" in report.read_text() and "within both limits" in report.read_text()
 
 
 def test_flange_angle_field(tmp_path):
