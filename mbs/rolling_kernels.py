@@ -430,6 +430,7 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
                 Gu[i, j] = 0.0
                 Gw[i, j] = 0.0
     readings[:] = 0.0
+    per_speed = 1.0 / speed
     for ci in range(nc):
         rn, rx, ry, rs = 4 * ci, 4 * ci + 1, 4 * ci + 2, 4 * ci + 3
         theta = _wrap(np.pi - psi_nominal - u[rp])
@@ -457,7 +458,6 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
         readings[ci, 2] = theta
         readings[ci, 3] = u[rx]
         if creep_on and N > 0.0:  # as the full model: no creepages where the wheel is off the rail
-            per_speed = 1.0 / speed
             xi0, xi1, xi2 = w[rx] * per_speed, w[ry] * per_speed, w[rs] * per_speed
             creep_forces_into(N, xi0, xi1, xi2, creep[ci], T, dT, dTdN, derivatives)
             for a in range(3):
@@ -476,7 +476,6 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
         Gu[rp, rx] += dr_dtheta * dn_x
         Gu[rp, rp] += dr_dtheta * dn_p
         if creep_on and N > 0.0:
-            per_speed = 1.0 / speed
             for a in range(3):
                 row = rx + a
                 Gu[row, rn] += dTdN[a] * dn_n

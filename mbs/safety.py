@@ -29,12 +29,13 @@ import numpy as np
 WINDOW_M = 2.0
 
 
-def wheel_forces(normal: np.ndarray, lateral_creep: np.ndarray, flange: np.ndarray, side: float,
-                 conicity: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Y, Q) N of one wheel from its readings: the normal force's vertical component N, the lateral
-    creep force F_y on the wheel (contact plane) and the flange force, all (k,) N; ``side`` σ
-    (+1 left, −1 right), ``conicity`` λ."""
-    cos_g = 1.0 / math.sqrt(1.0 + conicity * conicity)
+def wheel_forces(normal: np.ndarray, lateral_creep: np.ndarray, flange: np.ndarray, side: float | np.ndarray,
+                 conicity: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(Y, Q) N from the readings: the normal force's vertical component N, the lateral creep
+    force F_y on the wheel (contact plane) and the flange force, (k,) N of one wheel or (k, wheels)
+    of several; ``side`` σ (+1 left, −1 right) and ``conicity`` λ, a number or one per wheel."""
+    side, conicity = np.asarray(side, float), np.asarray(conicity, float)
+    cos_g = 1.0 / np.sqrt(1.0 + conicity * conicity)
     N, Fy, flange = (np.asarray(a, float) for a in (normal, lateral_creep, flange))
     return flange - side * cos_g * Fy + conicity * N, N + side * conicity * cos_g * Fy
 

@@ -475,7 +475,7 @@ class _WheelForces:
 
     def __init__(self, wm: WheelsetModel) -> None:
         self.sides = np.array([c.side for c in wm.contacts])
-        self.conicity = [c.conicity for c in wm.contacts]
+        self.conicity = np.array([c.conicity for c in wm.contacts])
         self.size = 0
         self.t = np.zeros(1024)
         self.rows = np.zeros((1024, self.sides.size, 3))
@@ -504,10 +504,7 @@ class _WheelForces:
 
     def safety(self, scenario: Scenario) -> dict:
         rows = self.rows[:self.size]
-        YQ = [wheel_forces(rows[:, i, 0], rows[:, i, 1], rows[:, i, 2], side, lam)
-              for i, (side, lam) in enumerate(zip(self.sides, self.conicity))]
-        Y = np.stack([y for y, _ in YQ], axis=1)
-        Q = np.stack([q for _, q in YQ], axis=1)
+        Y, Q = wheel_forces(rows[..., 0], rows[..., 1], rows[..., 2], self.sides, self.conicity)
         return running_safety(scenario.speed * self.t[:self.size], Y, Q, self.sides, scenario.axle_load,
                               scenario.flange_angle_deg, scenario.friction)
 

@@ -122,10 +122,8 @@ def run_section(body_path: str, result_path: str) -> RunSection:
 
         creep_y = np.zeros_like(normal) if tangential is None else tangential[..., 1]
         flanges = np.zeros_like(normal) if flange is None else flange
-        YQ = [wheel_forces(normal[:, i], creep_y[:, i], flanges[:, i], side, scenario.get("conicity", 0.0))
-              for i, side in enumerate(sides)]
-        safety = running_safety(scenario["speed"] * time, np.stack([y for y, _ in YQ], axis=1),
-                                np.stack([q_ for _, q_ in YQ], axis=1), np.asarray(sides), scenario["axle_load"],
+        Y, Q = wheel_forces(normal, creep_y, flanges, np.asarray(sides), scenario.get("conicity", 0.0))
+        safety = running_safety(scenario["speed"] * time, Y, Q, np.asarray(sides), scenario["axle_load"],
                                 scenario.get("flange_angle_deg", 70.0), scenario["friction"])
     rows = stress_png = None
     if q is not None:
