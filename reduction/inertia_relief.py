@@ -117,15 +117,31 @@ class InertiaRelief:
     fill_order : ndarray, optional
         A fill-reducing order of K's node blocks for the factor
         (:func:`fe.solvers.ordering.node_nested_dissection`); by default the factor makes its own.
+    T_inverse : sparse (n, n), optional
+        Given, K is the stiffness in other variables u = T q, T invertible with this inverse
+        (:attr:`reduction.interfaces.CoupledModel.T_inverse`: K the full model's, q the coupled
+        DOFs): M, rigid_modes, the loads and the responses are in q, ``support`` is six DOFs of u
+        (:func:`rigid_support` of T R), and each solve is T^-1 K_support^-1 T^-T. Why: the
+        coupled stiffness T^T K T of a wheelset's RBE3 journals holds a dense block coupling all
+        slave DOFs of each (28 M of its 111 M entries at 1.1 M DOF), whose factor took 42 s and
+        6.30 GB against 36 s and 5.75 GB for K's; the solves cost the same.
     """
 
     def __init__(self, K: sp.spmatrix, M: sp.spmatrix, rigid_modes: np.ndarray, support: np.ndarray,
-                 solver: str | None = None, block: int = 128, fill_order: np.ndarray | None = None) -> None:
+                 solver: str | None = None, block: int = 128, fill_order: np.ndarray | None = None,
+                 T_inverse: sp.spmatrix | None = None) -> None:
         self.block = block
         self.M = M
         self.R = np.asarray(rigid_modes)
         self._MR = np.asarray(block_product(M) @ self.R)
         self.support = np.asarray(support, dtype=np.int64)
+        self._from_solved = self._to_solved = None  # q <- u and u <- q (loads: T^-T), with T_inverse
+        if T_inverse is not None:
+            if T_inverse.shape != (self.R.shape[0], K.shape[0]) or K.shape[0] != self.R.shape[0]:
+                raise ValueError(f"a change of variables of shape {T_inverse.shape} for a stiffness of "
+                                 f"{K.shape} and {self.R.shape[0]} coupled DOFs")
+            self._from_solved = sp.csr_matrix(T_inverse)
+            self._to_solved = sp.csr_matrix(T_inverse.T)
         try:
             self.factor = factorize(held_on(K, self.support), spd=True, solver=solver, fill_order=fill_order)
         except SolverError:
@@ -187,9 +203,15 @@ class InertiaRelief:
         # (one new array for the balanced load: a sparse block's dense form, or a copy of a dense one)
         F_bal = F.toarray() if sp.issparse(F) else np.array(F, dtype=float)
         self._balance_in_place(F_bal)
+        if self._to_solved is not None:
+            # T^-T of a balanced load is balanced in u (its rigid modes are T R), so the support
+            # still carries nothing, and T^-1 of u's response solves K_q x = F_bal
+            F_bal = self._to_solved @ F_bal
         F_bal[self.support] = 0.0  # the support rows of the held matrix are the identity: u = 0 there
         u = self.factor.solve(F_bal)
         del F_bal
+        if self._from_solved is not None:
+            u = self._from_solved @ u
         return self._project(u)
 
     def _project(self, u: np.ndarray) -> np.ndarray:

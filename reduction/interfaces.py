@@ -208,6 +208,13 @@ class CoupledModel:
     interface_dofs : dict str -> ndarray of int
         Each interface's DOFs in q, in its order (six master DOFs, or x, y, z of each node).
     interfaces : tuple of Interface
+    T_inverse : sparse (nq, 3N) or None
+        q from the full DOFs, where T is invertible: without RBE2 interfaces (an RBE3 and a node
+        set only renumber the full DOFs, the master's six standing for six of the slaves'), q is
+        u off the eliminated DOFs and each master's u_m = D^T u_s. Then K = T^T K_full T is a
+        change of variables of the full stiffness, and a solve with K one with K_full
+        (:class:`reduction.inertia_relief.InertiaRelief` factors K_full, which lacks the dense
+        slave-to-slave blocks an RBE3 puts into K). None with an RBE2 interface.
     """
 
     T: sp.csr_matrix
@@ -216,6 +223,7 @@ class CoupledModel:
     interface_dofs: dict[str, np.ndarray]
     interfaces: tuple[Interface, ...]
     free_dofs: np.ndarray  # full DOF of each of the first len(free_dofs) entries of q
+    T_inverse: sp.csr_matrix | None = None
 
     def rigid_modes(self, coordinates: np.ndarray, origin: np.ndarray = np.zeros(3)) -> np.ndarray:
         """The six rigid-body motions about ``origin`` in q, shape (nq, 6): translations x, y, z,
@@ -342,11 +350,26 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
                 vals += [to_master[j], to_others[j]]
     T = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(3 * n_nodes, next_master))
+    T_inverse = None
+    if all(itf.kind != "rbe2" for itf in interfaces):
+        # q_f = u_f, and each master's q_m = D^T u_s over all its slave DOFs (the eliminated ones
+        # included): T_inverse T = I since W_d u_d = q_m - W_o u_o
+        inv_rows, inv_cols, inv_vals = [np.arange(n_q)], [free], [np.ones(n_q)]
+        for k, itf in enumerate(interfaces):
+            if itf.kind == "rbe3":
+                W = distributions[k].T
+                slave_dofs = (3 * itf.nodes[:, None] + np.arange(3)).ravel()
+                master = interface_dofs[itf.name]
+                inv_rows.append(np.repeat(master, W.shape[1]))
+                inv_cols.append(np.tile(slave_dofs, 6))
+                inv_vals.append(W.ravel())
+        T_inverse = sp.csr_matrix((np.concatenate(inv_vals), (np.concatenate(inv_rows), np.concatenate(inv_cols))),
+                                  shape=(next_master, 3 * n_nodes))
     # (the stiffness's block-form product is made at its first use and kept: the reduction
     # multiplies the coupled K by tall blocks in several steps, after the free-free search,
     # which multiplies by M only; M keeps its couplings apart for its products)
     return CoupledModel(T, with_kept_product(_congruent(K, T, free)), _congruent(M, T, free, low_rank_product=True),
-                        interface_dofs, tuple(interfaces), free)
+                        interface_dofs, tuple(interfaces), free, T_inverse)
 
 
 def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray, low_rank_product: bool = False) -> sp.csr_matrix:

@@ -288,10 +288,14 @@ def reduce_model(
 
     with step(f"coupling {len(interfaces)} interfaces", progress):
         model = couple(fem.K, fem.expanded_mass(), mesh.nodes, interfaces)
-        # one fill-reducing order of the coupled K's node blocks for the shared factor and the Sturm count
-        fill_order = node_nested_dissection(model.K) if (solver or default_solver()) == "pardiso" else None
+        # the shared factor is of the assembled K where the coupling is a change of variables
+        # (no RBE2: model.T_inverse), without the dense blocks an RBE3 adds to the coupled K
+        factored = model.K if model.T_inverse is None else fem.K
+        pardiso = (solver or default_solver()) == "pardiso"
+        # a fill-reducing order of its node blocks (and the Sturm count's, where that is the same K)
+        fill_order = node_nested_dissection(factored) if pardiso else None
         assembled_stiffness = fem.K if options.full_field else None
-        del fem  # the last reference if it was handed over: its K (and a kept M) are freed here
+        del fem  # the last reference if it was handed over: its K goes with the factor's matrix, a kept M here
         R = model.rigid_modes(mesh.nodes, props.centre_of_mass)
         R = R @ np.linalg.inv(np.linalg.cholesky(R.T @ (block_product(model.M) @ R)).T)  # M-orthonormal
         n_interface = model.all_interface_dofs.size
@@ -306,12 +310,15 @@ def reduce_model(
     if options.fmax_hz is not None and full_modes_to_fmax:
         # before the shared factor, so that the two are never held at once
         with step(f"Sturm count of the modes below {options.fmax_hz:g} Hz", progress):
-            below = eigenvalues_below(model.K, model.M, (2 * np.pi * options.fmax_hz) ** 2, solver, fill_order)
+            order = fill_order if factored is model.K or not pardiso else node_nested_dissection(model.K)
+            below = eigenvalues_below(model.K, model.M, (2 * np.pi * options.fmax_hz) ** 2, solver, order)
+            del order
     # one factorisation of K on a 3-2-1 support serves every static solve (one solve per load)
     # and the free-free eigen solves (the inertia-relief flexibility is their operator at shift 0)
     with step("factorising K on a 3-2-1 support (eigen and inertia-relief solves)", progress):
-        relief = InertiaRelief(model.K, model.M, R, rigid_support(R), solver, options.rhs_block, fill_order)
-        del fill_order
+        support = rigid_support(R if model.T_inverse is None else model.T @ R)  # (in the factored K's DOFs)
+        relief = InertiaRelief(factored, model.M, R, support, solver, options.rhs_block, fill_order, model.T_inverse)
+        del fill_order, factored
     try:
         extra_loads = None if harmonic is None else Tt @ harmonic
         fe_modes = None
@@ -459,6 +466,7 @@ def reduce_model(
     gram[:basis.n_rigid, :] = rigid_columns.T
     gram[basis.n_rigid:, basis.n_rigid:] = np.einsum("ijpp->ij", invariants.shape_shape)
     parameters = {**asdict(options), "solver": relief.name, "support_dofs": relief.support.tolist(),
+                  "support_dofs_in": "coupled" if model.T_inverse is None else "full",
                   "orthogonality_residual": float(np.abs(gram - np.eye(V.shape[1])).max()),
                   "rigid_mass_residual": float(abs(gram[0, 0] - 1.0))}
     omega = np.sqrt(np.abs(basis.eigenvalues[basis.n_rigid:]))

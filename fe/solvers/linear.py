@@ -244,6 +244,13 @@ class PardisoFactorization:
         del U
         if not blocked:
             self._factor(upper_triangle(A), 1)
+        if self.mtype == 2:
+            # A positive definite factor's solves read no matrix values (PARDISO refines a solve
+            # iteratively, with the matrix, only after perturbed pivots, iparm[7] = 0, which a
+            # Cholesky factor never has; a test checks that NaN values leave the solves' bits
+            # alone): the copy of the upper triangle goes, 0.45 GB at 1.1 M DOF. (The pointer
+            # PARDISO is given from here on is a one-entry array.)
+            self._data = np.zeros(1, dtype=self._dtype)
         #: the definiteness probe's error (check_definite), or None where it is not taken: an
         #: indefinite factor, or a single-precision one (whose users check their own residuals)
         self.probe_error = None

@@ -150,3 +150,28 @@ def test_node_block_form_solves_like_csr_and_is_kept_to_whole_blocks(cylinder_mo
     assert linear.upper_block_triangle(sparse_blocks) is None  # a seventh of each block missing
     with pytest.raises(SolverError, match="singular|positive definite"):
         linear.PardisoFactorization(cylinder_model.K.tocsr())
+
+
+def test_a_definite_factor_keeps_no_copy_of_the_matrix_and_its_solves_read_none(cylinder_model):
+    """A positive definite PARDISO factor drops its copy of the upper triangle once factored: its
+    solves (no iterative refinement without perturbed pivots) do not read the values, which a
+    factor that keeps them shows by solving to the same bits with every value made NaN."""
+    pytest.importorskip("pypardiso")
+    import fe.solvers.linear as linear
+
+    A = (cylinder_model.K + 1e6 * cylinder_model.M).tocsr()
+    b = np.random.default_rng(6).standard_normal((A.shape[0], 5))
+    for precision in ("double", "single"):
+        factor = linear.PardisoFactorization(A, precision=precision)
+        assert factor._data.size == 1  # released
+        x = factor.solve(b)
+        if precision == "double":
+            assert np.linalg.norm(A @ x - b) < 1e-10 * np.linalg.norm(b)
+        factor.free()
+    kept = linear.PardisoFactorization(A)
+    kept._data = np.full(linear.upper_triangle(A).nnz if kept.block == 1 else linear.upper_block_triangle(A).data.size,
+                         np.nan)
+    x = kept.solve(b)
+    assert np.all(np.isfinite(x)) and np.linalg.norm(A @ x - b) < 1e-10 * np.linalg.norm(b)
+    assert kept._iparm[6] == 0  # no refinement step was taken
+    kept.free()

@@ -166,6 +166,41 @@ def test_coupled_matrices_are_the_congruent_products(cylinder_model):
     assert single.dtype == np.float32 and np.abs(single - exact).max() <= 1e-6 * np.abs(exact).max()
 
 
+def test_without_rbe2_the_coupling_is_a_change_of_variables_solved_through_the_full_k(cylinder_model):
+    """With RBE3 interfaces and a node set T is square and T_inverse its inverse (q_m the slaves'
+    weighted motion); the inertia relief that factors the full K and maps loads and responses
+    through T_inverse gives the coupled K's responses; with an RBE2 there is no inverse."""
+    import scipy.sparse as sp
+
+    from reduction.inertia_relief import InertiaRelief, rigid_support
+
+    mesh = cylinder_model.mesh
+    ends = np.union1d(mesh.node_groups["end_top"], mesh.node_groups["end_bottom"])
+    interfaces = [mesh_interface(mesh, "bottom", "end_bottom", "rbe3"),
+                  mesh_interface(mesh, "top", "end_top", "rbe3"),
+                  node_set_interface("ring", np.setdiff1d(mesh.node_groups["mantle"], ends)[:12], mesh.nodes)]
+    model = couple(cylinder_model.K, cylinder_model.M, mesh.nodes, interfaces)
+    T, T_inverse = model.T, model.T_inverse
+    assert T.shape[0] == T.shape[1] and T_inverse.shape == T.shape[::-1]
+    assert abs(T_inverse @ T - sp.eye(T.shape[1])).max() < 1e-12
+    assert abs(T @ T_inverse - sp.eye(T.shape[0])).max() < 1e-12
+    R = model.rigid_modes(mesh.nodes, mesh.nodes.mean(axis=0))
+    R = R @ np.linalg.inv(np.linalg.cholesky(R.T @ (model.M @ R)).T)
+    coupled = InertiaRelief(model.K, model.M, R, rigid_support(R))
+    through = InertiaRelief(cylinder_model.K, model.M, R, rigid_support(T @ R), T_inverse=T_inverse)
+    F = np.zeros((T.shape[1], 14))
+    F[model.all_interface_dofs[:14], np.arange(14)] = 1.0  # the masters' unit loads and the ring's
+    expected, got = coupled.solve(F), through.solve(F, chunk=5)
+    assert np.abs(got - expected).max() <= 1e-10 * np.abs(expected).max()
+    coupled.close()
+    through.close()
+    with pytest.raises(ValueError, match="change of variables"):
+        InertiaRelief(cylinder_model.K, model.M, R, rigid_support(T @ R), T_inverse=T_inverse[:, :-3])
+    rbe2 = couple(cylinder_model.K, cylinder_model.M, mesh.nodes,
+                  [rigid_interface("bottom", mesh.node_groups["end_bottom"], mesh.nodes)])
+    assert rbe2.T_inverse is None
+
+
 def test_interface_input_errors(cylinder_model):
     mesh = cylinder_model.mesh
     with pytest.raises(InputError, match="no group named 'nowhere'"):

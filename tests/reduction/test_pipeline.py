@@ -25,43 +25,60 @@ OPTIONS = ReductionOptions(method="irm", n_modes=6, interfaces=("top:end_top:rbe
 
 def _watch_factorisations(monkeypatch, assembled_stiffness):
     """Record, at every factorisation the pipeline makes (the one of K on a 3-2-1 support that
-    its eigen and static solves share), whether the assembled K is still alive."""
-    alive = []
+    its eigen and static solves share) and at the first solve with it, whether the assembled K
+    is still alive."""
+    alive, solved = [], []
     factorize = inertia_relief.factorize
+    solve_block = inertia_relief.InertiaRelief._solve_block
 
     def watched(*args, **kwargs):
         gc.collect()
         alive.append(assembled_stiffness() is not None)
+        solved.append(None)
         return factorize(*args, **kwargs)
 
+    def watched_solve(self, F):
+        if solved and solved[-1] is None:
+            gc.collect()
+            solved[-1] = assembled_stiffness() is not None
+        return solve_block(self, F)
+
     monkeypatch.setattr(inertia_relief, "factorize", watched)
-    return alive
+    monkeypatch.setattr(inertia_relief.InertiaRelief, "_solve_block", watched_solve)
+    return alive, solved
 
 
-def test_a_handed_over_model_drops_its_stiffness_before_the_factorisation(monkeypatch):
-    fem = _model()
-    stiffness = weakref.ref(fem.K)
-    alive = _watch_factorisations(monkeypatch, stiffness)
-    handed = [fem]
-    del fem
-    body = reduce_model(handed, STEEL, OPTIONS)
-    assert handed == [] and alive == [False]
-    # and the same body as from a model the caller keeps
-    fem = _model()
-    kept = reduce_model(fem, STEEL, OPTIONS)
-    assert fem.K is not None
-    assert np.array_equal(kept.eigenvalues, body.eigenvalues)
+def test_a_handed_over_model_drops_its_stiffness_once_it_is_factorised(monkeypatch):
+    """An RBE3 coupling is a change of variables, so the factor is of the assembled K: a
+    handed-over model's K is gone by the first solve; with an RBE2 the coupled K is factored, and
+    the assembled one is gone before that."""
+    for options in (OPTIONS, dataclasses.replace(OPTIONS, interfaces=("top:end_top:rbe2",))):
+        fem = _model()
+        stiffness = weakref.ref(fem.K)
+        alive, solved = _watch_factorisations(monkeypatch, stiffness)
+        handed = [fem]
+        del fem
+        body = reduce_model(handed, STEEL, options)
+        rbe2 = options is not OPTIONS
+        assert handed == [] and alive == [not rbe2] and solved == [False]
+        # and the same body as from a model the caller keeps
+        fem = _model()
+        kept = reduce_model(fem, STEEL, options)
+        assert fem.K is not None
+        assert np.array_equal(kept.eigenvalues, body.eigenvalues)
+        assert body.parameters["support_dofs_in"] == ("coupled" if rbe2 else "full")
+        monkeypatch.undo()
 
 
 def test_a_kept_model_and_a_full_field_keep_the_stiffness(monkeypatch):
     fem = _model()
     stiffness = weakref.ref(fem.K)
-    alive = _watch_factorisations(monkeypatch, stiffness)
+    alive, solved = _watch_factorisations(monkeypatch, stiffness)
     reduce_model(fem, STEEL, OPTIONS)
     handed = [fem]
     del fem
     body = reduce_model(handed, STEEL, dataclasses.replace(OPTIONS, full_field=True))
-    assert alive == [True, True]
+    assert alive == [True, True] and solved == [True, True]
     assert body.full_field.stiffness.shape == (body.n_dofs, body.n_dofs)
 
 
