@@ -140,8 +140,9 @@ class InertiaRelief:
             if T_inverse.shape != (self.R.shape[0], K.shape[0]) or K.shape[0] != self.R.shape[0]:
                 raise ValueError(f"a change of variables of shape {T_inverse.shape} for a stiffness of "
                                  f"{K.shape} and {self.R.shape[0]} coupled DOFs")
-            self._from_solved = sp.csr_matrix(T_inverse)
-            self._to_solved = sp.csr_matrix(T_inverse.T)
+            # (MKL's threaded products: scipy's took 0.07-0.09 s a 16-column block at 1.1 M DOF, 0.03)
+            self._from_solved = block_product(sp.csr_matrix(T_inverse))
+            self._to_solved = block_product(sp.csr_matrix(T_inverse.T))
         try:
             self.factor = factorize(held_on(K, self.support), spd=True, solver=solver, fill_order=fill_order)
         except SolverError:
