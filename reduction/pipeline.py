@@ -55,10 +55,11 @@ TREAD_RINGS = ("tread_ring_left", "tread_ring_right")
 CB_FMAX_FACTOR = 4.0
 #: relative Lanczos residual of the free-free search on the double-precision inertia-relief
 #: flexibility: eigenvalues to about its square, vectors with relative residuals about itself
-#: (the mixed-precision solve, whose vectors carry 5e-6 to 2e-5, serves reduction bases too).
-#: At 958 k DOF, 60 modes: 224 solves against 240 at 1e-6 (and 224 at 3e-5), 288 to the solver's
-#: default 1e-10; the frequencies moved by 6.5e-12 relative from those at 1e-6
-FREE_MODES_LANCZOS_TOL = 1e-5
+#: (the mixed-precision solve of ``wheelflex modes`` leaves residuals up to 1.5e-3 at 1.1 M DOF).
+#: Measured at 1.1 M DOF, 60 modes, against the search to 1e-5 (224 solves): 208 solves at 1e-4,
+#: frequencies within 1.0e-9 and each vector's MAC with its own above 1 - 1.4e-9; 192 at 3e-4,
+#: within 5.3e-8 and above 1 - 1.1e-7 (the check's errors are printed to 1e-4 %, its limit 0.5 %)
+FREE_MODES_LANCZOS_TOL = 3e-4
 
 
 @dataclass(frozen=True)
