@@ -1,7 +1,8 @@
 """From an assembled FE model to a reduced, checked body: the one verb ``reduce_model``.
 
 Steps: interfaces (wheelset defaults: RBE3 journals and tread-ring node sets) -> coupled model
-u = T q -> (with fmax: a Sturm count of the modes below it) -> one inertia-relief factorisation ->
+u = T q -> (with fmax: a Sturm count of the modes below it) -> one inertia-relief factorisation (of
+the assembled K where T is invertible, no RBE2) ->
 basis (Craig-Bampton or modal + residual flexibility, plus tread-harmonic attachment modes) ->
 frequency check against the full model (paired by MAC, labelled) -> static checks -> centrifugal
 displacement -> three-body wheelset parameters -> (factor freed) stress modes -> spin terms.
