@@ -289,15 +289,16 @@ def reduce_model(
     solver = options.solver
 
     with step(f"coupling {len(interfaces)} interfaces", progress):
-        model = couple(fem.K, fem.expanded_mass(), mesh.nodes, interfaces)
+        assembled_mass = fem.expanded_mass()
+        model = couple(fem.K, assembled_mass, mesh.nodes, interfaces)
         # the shared factor is of the assembled K where the coupling is a change of variables
         # (no RBE2: model.T_inverse), without the dense blocks an RBE3 adds to the coupled K
         factored = model.K if model.T_inverse is None else fem.K
         pardiso = (solver or default_solver()) == "pardiso"
-        # a fill-reducing order of its node blocks (and the Sturm count's, where that is the same K)
+        # a fill-reducing order of its node blocks (and of the Sturm count's, which takes the same K)
         fill_order = node_nested_dissection(factored) if pardiso else None
         assembled_stiffness = fem.K if options.full_field else None
-        del fem  # the last reference if it was handed over: its K goes with the factor's matrix, a kept M here
+        del fem  # the last reference if it was handed over: its K goes with the factor's matrix, M after the Sturm count
         R = model.rigid_modes(mesh.nodes, props.centre_of_mass)
         R = R @ np.linalg.inv(np.linalg.cholesky(R.T @ (block_product(model.M) @ R)).T)  # M-orthonormal
         n_interface = model.all_interface_dofs.size
@@ -312,9 +313,12 @@ def reduce_model(
     if options.fmax_hz is not None and full_modes_to_fmax:
         # before the shared factor, so that the two are never held at once
         with step(f"Sturm count of the modes below {options.fmax_hz:g} Hz", progress):
-            order = fill_order if factored is model.K or not pardiso else node_nested_dissection(model.K)
-            below = eigenvalues_below(model.K, model.M, (2 * np.pi * options.fmax_hz) ** 2, solver, order)
-            del order
+            # where T is invertible T^T (K - s M) T has the inertia of the assembled K - s M
+            # (Sylvester's law), which is counted without the coupled matrices' dense RBE3 blocks
+            mass = model.M if model.T_inverse is None else assembled_mass
+            below = eigenvalues_below(factored, mass, (2 * np.pi * options.fmax_hz) ** 2, solver, fill_order)
+            del mass
+    del assembled_mass
     # one factorisation of K on a 3-2-1 support serves every static solve (one solve per load)
     # and the free-free eigen solves (the inertia-relief flexibility is their operator at shift 0)
     with step("factorising K on a 3-2-1 support (eigen and inertia-relief solves)", progress):

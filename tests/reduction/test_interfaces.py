@@ -196,6 +196,13 @@ def test_without_rbe2_the_coupling_is_a_change_of_variables_solved_through_the_f
     through.close()
     with pytest.raises(ValueError, match="change of variables"):
         InertiaRelief(cylinder_model.K, model.M, R, rigid_support(T @ R), T_inverse=T_inverse[:, :-3])
+    # (Sylvester's law: the coupled K - s M has the assembled one's inertia, which the pipeline's
+    # Sturm count takes)
+    from fe.solvers.eigen import eigenvalues_below
+
+    limit = (2 * np.pi * 2000.0) ** 2
+    count = eigenvalues_below(cylinder_model.K, cylinder_model.M, limit)
+    assert count is not None and count > 6 and count == eigenvalues_below(model.K, model.M, limit)
     rbe2 = couple(cylinder_model.K, cylinder_model.M, mesh.nodes,
                   [rigid_interface("bottom", mesh.node_groups["end_bottom"], mesh.nodes)])
     assert rbe2.T_inverse is None
