@@ -319,6 +319,10 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
     q_of = np.full(3 * n_nodes, -1)
     q_of[free] = np.arange(n_q)
     rows, cols, vals = [free], [np.arange(n_q)], [np.ones(n_q)]
+    # T's inverse where it has one (no RBE2): q_f = u_f, and each RBE3 master's q_m = D^T u_s over
+    # all its slave DOFs, the eliminated ones included (T_inverse T = I as W_d u_d = q_m - W_o u_o)
+    invertible = all(itf.kind != "rbe2" for itf in interfaces)
+    inv_rows, inv_cols, inv_vals = [np.arange(n_q)], [free], [np.ones(n_q)]
     interface_dofs: dict[str, np.ndarray] = {}
     next_master = n_q
     for k, itf in enumerate(interfaces):
@@ -348,21 +352,13 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
                 rows += [np.full(6, dof), np.full(o.size, dof)]
                 cols += [master, q_of[slave_dofs[o]]]
                 vals += [to_master[j], to_others[j]]
+            inv_rows.append(np.repeat(master, W.shape[1]))
+            inv_cols.append(np.tile(slave_dofs, 6))
+            inv_vals.append(W.ravel())
     T = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(3 * n_nodes, next_master))
     T_inverse = None
-    if all(itf.kind != "rbe2" for itf in interfaces):
-        # q_f = u_f, and each master's q_m = D^T u_s over all its slave DOFs (the eliminated ones
-        # included): T_inverse T = I since W_d u_d = q_m - W_o u_o
-        inv_rows, inv_cols, inv_vals = [np.arange(n_q)], [free], [np.ones(n_q)]
-        for k, itf in enumerate(interfaces):
-            if itf.kind == "rbe3":
-                W = distributions[k].T
-                slave_dofs = (3 * itf.nodes[:, None] + np.arange(3)).ravel()
-                master = interface_dofs[itf.name]
-                inv_rows.append(np.repeat(master, W.shape[1]))
-                inv_cols.append(np.tile(slave_dofs, 6))
-                inv_vals.append(W.ravel())
+    if invertible:
         T_inverse = sp.csr_matrix((np.concatenate(inv_vals), (np.concatenate(inv_rows), np.concatenate(inv_cols))),
                                   shape=(next_master, 3 * n_nodes))
     # (the stiffness's block-form product is made at its first use and kept: the reduction

@@ -289,14 +289,16 @@ def reduce_model(
     solver = options.solver
 
     with step(f"coupling {len(interfaces)} interfaces", progress):
-        assembled_mass = fem.expanded_mass()
-        model = couple(fem.K, assembled_mass, mesh.nodes, interfaces)
+        mass = fem.expanded_mass()
+        model = couple(fem.K, mass, mesh.nodes, interfaces)
         # the shared factor is of the assembled K where the coupling is a change of variables
-        # (no RBE2: model.T_inverse), without the dense blocks an RBE3 adds to the coupled K
-        factored = model.K if model.T_inverse is None else fem.K
-        pardiso = (solver or default_solver()) == "pardiso"
-        # a fill-reducing order of its node blocks (and of the Sturm count's, which takes the same K)
-        fill_order = node_nested_dissection(factored) if pardiso else None
+        # (no RBE2: model.T_inverse), without the dense blocks an RBE3 adds to the coupled K; the
+        # Sturm count takes the pencil in the same DOFs (T^T (K - s M) T has the inertia of the
+        # assembled K - s M where T is invertible: Sylvester's law)
+        factored, factored_mass = (model.K, model.M) if model.T_inverse is None else (fem.K, mass)
+        del mass
+        # a fill-reducing order of its node blocks, for the shared factor and the Sturm count
+        fill_order = node_nested_dissection(factored) if (solver or default_solver()) == "pardiso" else None
         assembled_stiffness = fem.K if options.full_field else None
         del fem  # the last reference if it was handed over: its K goes with the factor's matrix, M after the Sturm count
         R = model.rigid_modes(mesh.nodes, props.centre_of_mass)
@@ -313,12 +315,8 @@ def reduce_model(
     if options.fmax_hz is not None and full_modes_to_fmax:
         # before the shared factor, so that the two are never held at once
         with step(f"Sturm count of the modes below {options.fmax_hz:g} Hz", progress):
-            # where T is invertible T^T (K - s M) T has the inertia of the assembled K - s M
-            # (Sylvester's law), which is counted without the coupled matrices' dense RBE3 blocks
-            mass = model.M if model.T_inverse is None else assembled_mass
-            below = eigenvalues_below(factored, mass, (2 * np.pi * options.fmax_hz) ** 2, solver, fill_order)
-            del mass
-    del assembled_mass
+            below = eigenvalues_below(factored, factored_mass, (2 * np.pi * options.fmax_hz) ** 2, solver, fill_order)
+    del factored_mass
     # one factorisation of K on a 3-2-1 support serves every static solve (one solve per load)
     # and the free-free eigen solves (the inertia-relief flexibility is their operator at shift 0)
     with step("factorising K on a 3-2-1 support (eigen and inertia-relief solves)", progress):
