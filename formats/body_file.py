@@ -23,7 +23,7 @@ from wheelflex.errors import FormatError
 from wheelflex.io import atomic_path
 
 FORMAT = "wheelflex-flexible-body"
-VERSION = "1.2.1"  # 1.1: /invariants/shape_shape, /full_field; 1.2: fixed-length text; 1.2.1: support_dofs in the provenance
+VERSION = "1.2.2"  # 1.1: /invariants/shape_shape, /full_field; 1.2: fixed-length text; 1.2.1: support_dofs in the provenance; 1.2.2: support_dofs_in
 STRESS_COMPONENTS = ("xx", "yy", "zz", "yz", "xz", "xy")
 
 
