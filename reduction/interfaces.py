@@ -32,11 +32,13 @@ from fe.mass_properties import rigid_body_modes
 from fe.mesh import Mesh
 from fe.rotating import skew
 from fe.solvers.ordering import locality_order, permute_symmetric
-from fe.solvers.products import CoupledProduct, block_product, with_fast_product, with_kept_product
-from fe.solvers.sparse_kernels import linear_combination
+from fe.solvers.products import CoupledMatrix, block_product
 from wheelflex.errors import InputError
 
 KINDS = ("rbe2", "rbe3", "nodes")
+#: eliminated DOFs up to which their block A_dd of the coupled parts is held dense (an RBE3 has
+#: six; an RBE2 on a journal thousands, which couple only their neighbours)
+DENSE_DEPENDENT_LIMIT = 600
 
 
 @dataclass(frozen=True, eq=False)
@@ -203,8 +205,10 @@ class CoupledModel:
     ----------
     T : sparse (3N, nq)
         Full DOFs from the coupled ones.
-    K, M : sparse (nq, nq)
-        T^T K T and T^T M T.
+    stiffness, mass : CoupledMatrix (nq, nq)
+        T^T K T and T^T M T as their parts (products, diagonal); ``K`` and ``M`` are their sums
+        as CSR matrices, formed at the first use and kept (1.3 and 0.65 GB at 1.1 M DOF with two
+        RBE3 journals): for what needs a matrix (a factor, Craig-Bampton's submatrices).
     interface_dofs : dict str -> ndarray of int
         Each interface's DOFs in q, in its order (six master DOFs, or x, y, z of each node).
     interfaces : tuple of Interface
@@ -218,12 +222,27 @@ class CoupledModel:
     """
 
     T: sp.csr_matrix
-    K: sp.csr_matrix
-    M: sp.csr_matrix
+    stiffness: CoupledMatrix
+    mass: CoupledMatrix
     interface_dofs: dict[str, np.ndarray]
     interfaces: tuple[Interface, ...]
     free_dofs: np.ndarray  # full DOF of each of the first len(free_dofs) entries of q
     T_inverse: sp.csr_matrix | None = None
+
+    @functools.cached_property
+    def K(self) -> sp.csr_matrix:
+        """T^T K T as a CSR matrix (its products are ``stiffness``'s)."""
+        return self.stiffness.tocsr()
+
+    @functools.cached_property
+    def M(self) -> sp.csr_matrix:
+        """T^T M T as a CSR matrix (its products are ``mass``'s)."""
+        return self.mass.tocsr()
+
+    @property
+    def n_dofs(self) -> int:
+        """nq, the coupled DOFs."""
+        return int(self.T.shape[1])
 
     def rigid_modes(self, coordinates: np.ndarray, origin: np.ndarray = np.zeros(3)) -> np.ndarray:
         """The six rigid-body motions about ``origin`` in q, shape (nq, 6): translations x, y, z,
@@ -361,55 +380,42 @@ def couple(K: sp.spmatrix, M: sp.spmatrix, coordinates: np.ndarray, interfaces: 
     if invertible:
         T_inverse = sp.csr_matrix((np.concatenate(inv_vals), (np.concatenate(inv_rows), np.concatenate(inv_cols))),
                                   shape=(next_master, 3 * n_nodes))
-    # (the stiffness's block-form product is made at its first use and kept: the reduction
-    # multiplies the coupled K by tall blocks in several steps, after the free-free search,
-    # which multiplies by M only; M keeps its couplings apart for its products)
-    return CoupledModel(T, with_kept_product(_congruent(K, T, free)), _congruent(M, T, free, low_rank_product=True),
+    # (each product, the stiffness's in block form, is made at its first use and kept: the
+    # reduction multiplies the coupled K by tall blocks in several steps, after the free-free
+    # search, which multiplies by M only)
+    return CoupledModel(T, _congruent(K, T, free, node_blocks=True), _congruent(M, T, free),
                         interface_dofs, tuple(interfaces), free, T_inverse)
 
 
-def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray, low_rank_product: bool = False) -> sp.csr_matrix:
+def _congruent(A: sp.spmatrix, T: sp.csr_matrix, free: np.ndarray, node_blocks: bool = False) -> CoupledMatrix:
     """T^T A T for a symmetric A and a T whose rows at the DOFs ``free`` are unit vectors onto the
     first len(free) coupled DOFs, in order, and whose other rows E, those of the eliminated DOFs
     (d), hold the interface couplings: A_ff, widened, plus E^T A_df, its transpose A_fd E, and
-    E^T A_dd E, which involve only the few eliminated DOFs. A_ff is taken in q's order by one
-    compiled selection (:func:`fe.solvers.ordering.permute_symmetric`, about 0.7 s for the K of a
-    958 k-DOF wheelset, where scipy's row and then column selections made a copy of nearly all of
-    A between them) and the sum by one merge.
+    E^T A_dd E, which involve only the few eliminated DOFs; kept as those parts
+    (:class:`fe.solvers.products.CoupledMatrix`, whose ``tocsr`` sums them). A_ff is taken in q's
+    order by one compiled selection (:func:`fe.solvers.ordering.permute_symmetric`, about 0.7 s
+    for the K of a 958 k-DOF wheelset, where scipy's row and then column selections made a copy of
+    nearly all of A between them).
 
-    ``low_rank_product``: the result carries, for :func:`fe.solvers.products.block_product`, the
-    product of :class:`fe.solvers.products.CoupledProduct`, which keeps A_ff and the couplings
-    apart (A_ff stays in memory beside the sum: 0.3 GB for a wheelset's M at 958 k DOF). A
-    32-column product of that M took 0.22-0.30 s against 0.48-0.65 s as one CSR matrix
-    (alternated in one process)."""
+    The parts' product (A_ff, and the couplings' low-rank terms) is also the faster: a 32-column
+    product of a wheelset's M took 0.22-0.30 s against 0.48-0.65 s as one CSR matrix (958 k DOF,
+    alternated in one process). ``node_blocks``: A is made of node blocks (a stiffness)."""
     A = sp.csr_matrix(A)
     n = T.shape[1]
     is_eliminated = np.ones(A.shape[0], dtype=bool)
     is_eliminated[free] = False
     eliminated = np.flatnonzero(is_eliminated)
 
-    def widened(B: sp.csr_matrix) -> sp.csr_matrix:
-        # the same entries in an (n, n) matrix: rows and columns beyond B's are empty
+    def widened(B: sp.csr_matrix, rows: int) -> sp.csr_matrix:
+        # the same entries in a (rows, n) matrix: rows and columns beyond B's are empty
         B = sp.csr_matrix(B)
-        indptr = np.concatenate([B.indptr, np.full(n - B.shape[0], B.indptr[-1], dtype=B.indptr.dtype)])
-        return sp.csr_matrix((B.data, B.indices, indptr), shape=(n, n))
+        indptr = np.concatenate([B.indptr, np.full(rows - B.shape[0], B.indptr[-1], dtype=B.indptr.dtype)])
+        return sp.csr_matrix((B.data, B.indices, indptr), shape=(rows, n))
 
-    square = widened(permute_symmetric(A, free))
-    if not eliminated.size:
-        return square
-    E = T[eliminated]
+    square = widened(permute_symmetric(A, free), n)
     rows_eliminated = A[eliminated]
-    coupling = rows_eliminated[:, free]  # A_df
-    lower = E.T @ coupling  # (n, n_free): E^T A_df; A_fd E is its transpose (A = A^T)
+    coupling = widened(rows_eliminated[:, free], eliminated.size)  # A_df
     dependent = rows_eliminated[:, eliminated]  # A_dd
-    inner = E.T @ dependent @ E  # (n, n)
-    couplings = (widened(lower.T) + widened(lower) + widened(inner)).tocsr()
-    coupled = linear_combination(square, couplings, 1.0)
-    if not low_rank_product:
-        return coupled
-    B = sp.csr_matrix((coupling.data, coupling.indices, coupling.indptr), shape=(eliminated.size, n))
-    return with_fast_product(coupled, functools.partial(_coupled_product, square, E, B, dependent.toarray()))
-
-
-def _coupled_product(S: sp.csr_matrix, E: sp.csr_matrix, B: sp.csr_matrix, D: np.ndarray, dtype: type) -> CoupledProduct:
-    return CoupledProduct(block_product(S, dtype), E, B, D, dtype)
+    # (dense where small, an RBE3's 6 x 6 per interface; an RBE2's, thousands of DOFs, stays sparse)
+    D = dependent.toarray() if eliminated.size <= DENSE_DEPENDENT_LIMIT else dependent
+    return CoupledMatrix(square, T[eliminated], coupling, D, node_blocks=node_blocks)

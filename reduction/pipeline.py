@@ -250,10 +250,10 @@ def reduce_model(
     """Reduce an assembled free body to a checked :class:`ReducedBody`.
 
     ``fem``: the assembled model, or a one-element list holding it that the reduction empties
-    (``reduce_model([assemble(mesh, materials)], ...)``). Handed over so, the assembled stiffness
-    and mass are dropped once the interfaces are coupled, unless ``full_field`` writes them: the
-    reduction needs only the coupled ones, and the assembled K is 0.8 GB at 1 M DOF, held through
-    the eigen solve beside the factor otherwise.
+    (``reduce_model([assemble(mesh, materials)], ...)``). Handed over so, the assembled mass is
+    dropped once the interfaces are coupled and the assembled stiffness once it is factored (or,
+    where the coupled K is factored, once coupled), unless ``full_field`` writes them: the assembled
+    K is 1.0 GB at 1.1 M DOF, held through the eigen solve beside the factor otherwise.
 
     ``reference_modes``: the full model's free-free modes from an earlier reduction of the same
     mesh and interfaces (its ``reference_modes``), used for the frequency check instead of a new
@@ -294,20 +294,22 @@ def reduce_model(
         # the shared factor is of the assembled K where the coupling is a change of variables
         # (no RBE2: model.T_inverse), without the dense blocks an RBE3 adds to the coupled K; the
         # Sturm count takes the pencil in the same DOFs (T^T (K - s M) T has the inertia of the
-        # assembled K - s M where T is invertible: Sylvester's law)
-        factored, factored_mass = (model.K, model.M) if model.T_inverse is None else (fem.K, mass)
+        # assembled K - s M where T is invertible: Sylvester's law). The coupled matrices stay
+        # as their parts (model.stiffness, model.mass) for everything else: products, diagonals
+        factored, factored_mass = ((model.stiffness.tocsr(), model.mass.tocsr()) if model.T_inverse is None
+                                   else (fem.K, mass))
         del mass
         # a fill-reducing order of its node blocks, for the shared factor and the Sturm count
         fill_order = node_nested_dissection(factored) if (solver or default_solver()) == "pardiso" else None
         assembled_stiffness = fem.K if options.full_field else None
         del fem  # the last reference if it was handed over: its K goes with the factor's matrix, M after the Sturm count
         R = model.rigid_modes(mesh.nodes, props.centre_of_mass)
-        R = R @ np.linalg.inv(np.linalg.cholesky(R.T @ (block_product(model.M) @ R)).T)  # M-orthonormal
+        R = R @ np.linalg.inv(np.linalg.cholesky(R.T @ (block_product(model.mass) @ R)).T)  # M-orthonormal
         n_interface = model.all_interface_dofs.size
-        if n_interface >= model.K.shape[0] // 2:
-            raise InputError(f"{n_interface} interface DOFs for a model of {model.K.shape[0]}", "--interface")
+        if n_interface >= model.n_dofs // 2:
+            raise InputError(f"{n_interface} interface DOFs for a model of {model.n_dofs}", "--interface")
         n_vectors = 6 + n_interface + (0 if harmonic is None else harmonic.shape[1]) + 2 * (options.n_modes or 60)
-        _check_memory(model.K.shape[0], n_vectors)
+        _check_memory(model.n_dofs, n_vectors)
     Tt = model.T.T.tocsr()
     below = None
     # the count checks the free-free modes up to fmax: the irm basis's, or cb's for the check
@@ -321,7 +323,7 @@ def reduce_model(
     # and the free-free eigen solves (the inertia-relief flexibility is their operator at shift 0)
     with step("factorising K on a 3-2-1 support (eigen and inertia-relief solves)", progress):
         support = rigid_support(R if model.T_inverse is None else model.T @ R)  # (in the factored K's DOFs)
-        relief = InertiaRelief(factored, model.M, R, support, solver, options.rhs_block, fill_order, model.T_inverse)
+        relief = InertiaRelief(factored, model.mass, R, support, solver, options.rhs_block, fill_order, model.T_inverse)
         del fill_order, factored
     try:
         extra_loads = None if harmonic is None else Tt @ harmonic
@@ -339,19 +341,19 @@ def reduce_model(
         )
         if options.method == "irm":
             with step("free-free modes", progress):
-                fe_modes = _free_modes_to(model.K, model.M, R, options.n_modes, options.fmax_hz, solver, progress,
+                fe_modes = _free_modes_to(model.stiffness, model.mass, R, options.n_modes, options.fmax_hz, solver, progress,
                                           options.eigen_method, relief, below)
             keep = fe_modes.frequencies_hz <= options.fmax_hz if options.fmax_hz else slice(None)
             n_loads = n_interface + (0 if harmonic is None else harmonic.shape[1])
             with step(f"inertia-relief attachment modes ({n_loads} loads{cases.label})", progress):
                 # sparse: the relief densifies one block of columns at a time (a dense (n, 66) F
                 # was half a gigabyte at the peak of a 958 k-DOF reduction)
-                F = unit_loads_sparse(model.K.shape[0], model.all_interface_dofs)
+                F = unit_loads_sparse(model.n_dofs, model.all_interface_dofs)
                 if extra_loads is not None:
                     F = sp.hstack([F, extra_loads], format="csc")
                 shapes = fe_modes.shapes[:, keep]
                 # one (nq, m) array for the whole basis: filled here, orthogonalised in place
-                Phi = np.empty((model.K.shape[0], 6 + shapes.shape[1] + F.shape[1]))
+                Phi = np.empty((model.n_dofs, 6 + shapes.shape[1] + F.shape[1]))
                 Phi[:, :6] = R
                 Phi[:, 6:6 + shapes.shape[1]] = shapes
                 if options.frequency_response is None:
@@ -373,7 +375,7 @@ def reduce_model(
                 # the peak beside it (12.8 GiB at 1.1 M DOF)
                 relief.close()
             with step(f"orthogonalising {Phi.shape[1]} vectors (reduced eigenproblem)", progress):
-                basis = orthogonalise(Phi, model.K, model.M, "modal-residual-flexibility", expected_rigid=6,
+                basis = orthogonalise(Phi, model.stiffness, model.mass, "modal-residual-flexibility", expected_rigid=6,
                                       retained_hz=fe_modes.frequencies_hz[keep], overwrite=True)
             del Phi
             f_valid = float(basis.retained_hz[-1]) * (1 + 1e-9)
@@ -399,7 +401,7 @@ def reduce_model(
             # the full model's modes the body claims to represent: all below f_valid (or a given count)
             # (irm: the retained free modes are those, so no second eigen solve)
             if fe_modes is None and reference_modes is not None:
-                if reference_modes.shapes.shape[0] != model.K.shape[0]:
+                if reference_modes.shapes.shape[0] != model.n_dofs:
                     raise ValueError("reference_modes belong to another coupled model")
                 fe_modes = reference_modes
             have = fe_modes is not None and (fe_modes.frequencies_hz[-1] >= f_valid / (1 + 1e-6)
@@ -408,18 +410,18 @@ def reduce_model(
             if not have:
                 with step("full free-free modes for the check", progress):
                     if options.check_modes is None:
-                        fe_modes = _free_modes_to(model.K, model.M, R, None, f_valid, solver, progress,
+                        fe_modes = _free_modes_to(model.stiffness, model.mass, R, None, f_valid, solver, progress,
                                                   options.eigen_method, relief,
                                                   below if f_valid == options.fmax_hz else None)
                     else:
-                        fe_modes = free_modes(model.K, model.M, options.check_modes, solver=solver, rigid_modes=R,
+                        fe_modes = free_modes(model.stiffness, model.mass, options.check_modes, solver=solver, rigid_modes=R,
                                               progress=progress, method=options.eigen_method, flexibility=relief)
             n_check = (int(np.sum(fe_modes.frequencies_hz <= f_valid)) if options.check_modes is None
                        else options.check_modes)
             with step(f"frequency check of {n_check} full-model modes (MAC pairing, labels)", progress):
                 fe_labels = points.labels(fe_modes.shapes[:, :n_check], fe_modes.frequencies_hz[:n_check])
                 check = frequency_check(fe_modes.frequencies_hz[:n_check], fe_modes.shapes[:, :n_check], basis,
-                                        model.M, options.threshold_pct, fe_labels)
+                                        model.mass, options.threshold_pct, fe_labels)
         with step("static checks", progress):
             static = _static_checks(basis, static_loads, cases, own_deflections)
         u_centrifugal = cases.centrifugal_displacement
@@ -464,7 +466,7 @@ def reduce_model(
     # V^T M V, measured: its elastic block is the trace of the mass invariants' P (the same
     # products of T V with M_s, already formed), so only the rigid columns need M (a projection
     # of every vector cost 2.1 s at 958 k DOF, 132 vectors)
-    rigid_columns = tall_gram(V, block_product(model.M) @ V[:, :basis.n_rigid])
+    rigid_columns = tall_gram(V, block_product(model.mass) @ V[:, :basis.n_rigid])
     gram = np.empty((V.shape[1], V.shape[1]))
     gram[:, :basis.n_rigid] = rigid_columns
     gram[:basis.n_rigid, :] = rigid_columns.T
@@ -543,7 +545,7 @@ class _StaticLoads:
 
 def _static_loads(model: CoupledModel, Tt: sp.csr_matrix, mesh: Mesh, rings: list[TreadRing]) -> _StaticLoads:
     """``Tt``: the coupling's transpose T^T in CSR (full-model loads to coupled DOFs)."""
-    nq = model.K.shape[0]
+    nq = model.n_dofs
     names, dofs = [], []
     for itf in model.interfaces:
         if itf.kind != "nodes":

@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .dense import tall_gram
-from .sparse_kernels import all_blocks
+from .sparse_kernels import all_blocks, linear_combination
 
 _SPARSE_OPERATION_NON_TRANSPOSE = 10
 _SPARSE_MATRIX_TYPE_GENERAL = 20
@@ -148,13 +148,14 @@ class CoupledProduct:
     stiffness). The result is the CSR matrix's product to rounding.
     """
 
-    def __init__(self, S, E: sp.csr_matrix, B: sp.csr_matrix, D: np.ndarray, dtype: type = np.float64) -> None:
+    def __init__(self, S, E: sp.csr_matrix, B: sp.csr_matrix, D, dtype: type = np.float64) -> None:
         self.dtype = np.dtype(dtype)
         self.shape = S.shape
         self._S = S
         self._E = sp.csr_matrix(E, dtype=dtype)
         self._B = sp.csr_matrix(B, dtype=dtype)
-        self._D = np.asarray(D, dtype=dtype)
+        # (D sparse or dense: an RBE2's A_dd couples thousands of slave DOFs, mostly not each other)
+        self._D = sp.csr_matrix(D, dtype=dtype) if sp.issparse(D) else np.asarray(D, dtype=dtype)
         self._Et_rows, self._Et = _nonzero_rows(self._E.T, dtype)
         self._Bt_rows, self._Bt = _nonzero_rows(self._B.T, dtype)
 
@@ -169,6 +170,67 @@ class CoupledProduct:
         if self._Bt_rows.size:
             Y[self._Bt_rows] += self._Bt @ EX
         return Y[:, 0] if vector else Y
+
+
+class CoupledMatrix:
+    """A symmetric coupled matrix A = S + E^T B + B^T E + E^T D E kept as its parts, without the sum.
+
+    The parts are those of :class:`CoupledProduct` (S sparse (n, n), E and B sparse (e, n), D
+    (e, e) sparse or dense). Why not the sum: an RBE3 couples all its slave DOFs with each other,
+    and the sum stores that densely (28.1 M of the 111.2 M entries of a wheelset's coupled K at
+    1.1 M DOF, 27 M of its M's 54.5 M), which took 8-9 s to form (measured there, K and M) where
+    products, the diagonal and the shape, all that an eigen solve on a factor of another matrix and
+    a projection need, come from the parts. ``tocsr`` forms the sum for those that need a matrix
+    (a factorisation, submatrices).
+
+    ``node_blocks``: S is made of 3 x 3 node blocks (a stiffness), held by MKL in block form for
+    products (:func:`block_product`).
+    """
+
+    ndim = 2
+
+    def __init__(self, S: sp.spmatrix, E: sp.spmatrix, B: sp.spmatrix, D, node_blocks: bool = False) -> None:
+        self.S = sp.csr_matrix(S)
+        n = self.S.shape[0]
+        if self.S.shape != (n, n) or E.shape[1] != n or B.shape != E.shape or D.shape != (E.shape[0],) * 2:
+            raise ValueError(f"parts of shapes S {S.shape}, E {E.shape}, B {B.shape}, D {D.shape} do not fit")
+        self.E = sp.csr_matrix(E)
+        self.B = sp.csr_matrix(B)
+        self.D = sp.csr_matrix(D) if sp.issparse(D) else np.asarray(D, dtype=float)
+        self.shape = self.S.shape
+        self.dtype = np.dtype(np.float64)
+        self.node_blocks = node_blocks
+        self.fast_product = functools.cache(self._product)
+
+    def _product(self, dtype) -> object:
+        S = block_product(self.S, dtype, node_blocks=self.node_blocks)
+        if not self.E.shape[0]:
+            return S
+        return CoupledProduct(S, self.E, self.B, self.D, dtype)
+
+    def __matmul__(self, X: np.ndarray) -> np.ndarray:
+        if sp.issparse(X):
+            raise TypeError("a CoupledMatrix multiplies dense blocks; use tocsr() for a sparse product")
+        return self.fast_product(np.float64) @ X
+
+    def diagonal(self) -> np.ndarray:
+        """diag A, (n,): diag S + 2 diag(E^T B) + diag(E^T D E)."""
+        d = self.S.diagonal().astype(float)
+        if self.E.shape[0]:
+            d += 2.0 * np.asarray(self.E.multiply(self.B).sum(axis=0)).ravel()
+            DE = self.D @ self.E if sp.issparse(self.D) else sp.csr_matrix(self.D) @ self.E
+            d += np.asarray(sp.csr_matrix(DE).multiply(self.E).sum(axis=0)).ravel()
+        return d
+
+    def tocsr(self) -> sp.csr_matrix:
+        """The sum as a CSR matrix (sorted indices; S itself where nothing is coupled), whose
+        :func:`block_product` is this one's."""
+        if not self.E.shape[0]:
+            return with_fast_product(self.S, self.fast_product)
+        lower = self.E.T @ self.B  # (n, n): E^T B; B^T E is its transpose
+        D = self.D if sp.issparse(self.D) else sp.csr_matrix(self.D)
+        couplings = (lower + lower.T + self.E.T @ D @ self.E).tocsr()
+        return with_fast_product(linear_combination(self.S, couplings, 1.0), self.fast_product)
 
 
 def _nonzero_rows(A: sp.spmatrix, dtype: type) -> tuple[np.ndarray, sp.csr_matrix]:

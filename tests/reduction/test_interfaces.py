@@ -133,7 +133,7 @@ def test_node_set_interface_dofs_are_the_nodes_dofs(cylinder_model):
     assert np.array_equal(u[ring.nodes].ravel(), np.arange(60.0))
 
 
-def test_coupled_matrices_are_the_congruent_products(cylinder_model):
+def test_coupled_matrices_are_the_congruent_products(cylinder_model, monkeypatch):
     """K_c and M_c, formed from the eliminated DOFs' rows alone, against T^T K T and T^T M T over
     the whole of T, with an RBE2, an RBE3 and a node set at once."""
     import scipy.sparse as sp
@@ -164,6 +164,26 @@ def test_coupled_matrices_are_the_congruent_products(cylinder_model):
     assert np.abs(fast @ X[:, 0] - exact[:, 0]).max() <= 1e-14 * np.abs(exact).max()
     single = block_product(model.M, np.float32) @ X.astype(np.float32)
     assert single.dtype == np.float32 and np.abs(single - exact).max() <= 1e-6 * np.abs(exact).max()
+    # the parts without their sum (what the reduction uses): products and diagonal; the RBE2
+    # couples its slaves' DOFs in a sparse A_dd, the RBE3's in a dense one
+    import reduction.interfaces
+
+    monkeypatch.setattr(reduction.interfaces, "DENSE_DEPENDENT_LIMIT", 100)
+    sparse_parts = couple(cylinder_model.K, cylinder_model.M, mesh.nodes, interfaces)
+    assert sp.issparse(sparse_parts.stiffness.D) and isinstance(model.stiffness.D, np.ndarray)
+    for parts, matrix in ((model.stiffness, model.K), (model.mass, model.M),
+                          (sparse_parts.stiffness, model.K), (sparse_parts.mass, model.M)):
+        assert parts.shape == matrix.shape
+        exact = sp.csr_matrix(matrix) @ X
+        assert np.abs(parts @ X - exact).max() <= 1e-14 * np.abs(exact).max()
+        assert np.abs(parts.diagonal() - matrix.diagonal()).max() <= 1e-14 * np.abs(matrix.diagonal()).max()
+    rbe3_only = couple(cylinder_model.K, cylinder_model.M, mesh.nodes, interfaces[1:])
+    assert isinstance(rbe3_only.stiffness.D, np.ndarray) and "K" not in vars(rbe3_only)
+    Y = np.random.default_rng(4).standard_normal((rbe3_only.n_dofs, 3))
+    exact = rbe3_only.T.T @ (sp.csr_matrix(cylinder_model.K) @ (rbe3_only.T @ Y))
+    assert np.abs(rbe3_only.stiffness @ Y - exact).max() <= 1e-13 * np.abs(exact).max()
+    with pytest.raises(TypeError, match="dense blocks"):
+        model.stiffness @ sp.identity(model.n_dofs, format="csr")
 
 
 def test_without_rbe2_the_coupling_is_a_change_of_variables_solved_through_the_full_k(cylinder_model):
