@@ -240,6 +240,10 @@ class FEModel:
         Mass, centre of mass and inertia integrated with M_s (:func:`assemble` sets it).
     lumped_nodal_mass : ndarray, shape (N,), or None
         HRZ lumped mass per node, kg (:func:`lumped_mass` per node; :func:`assemble` sets it).
+    pattern : NodePattern or None
+        The node-pair pattern K and M_s were assembled on (:func:`assemble` sets it; it shares
+        M_s's index arrays), for further node-pair matrices of the same mesh (a geometric
+        stiffness) without a second pass over the elements (1.0 s at 1.1 M DOF).
     """
 
     mesh: Mesh
@@ -247,6 +251,7 @@ class FEModel:
     scalar_mass: sp.csr_matrix
     properties: "MassProperties | None" = None
     lumped_nodal_mass: np.ndarray | None = None
+    pattern: NodePattern | None = None
 
     @functools.cached_property
     def M(self) -> sp.csr_matrix:
@@ -263,4 +268,4 @@ def assemble(mesh: Mesh, materials: Materials, progress: bool = False) -> FEMode
     pattern = node_pattern(mesh)
     K = assemble_stiffness(mesh, materials, pattern, progress)
     Ms, properties, lumped = _assemble_mass(mesh, materials, pattern, progress)
-    return FEModel(mesh, K, Ms, properties, lumped)
+    return FEModel(mesh, K, Ms, properties, lumped, pattern)

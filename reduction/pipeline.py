@@ -264,6 +264,7 @@ def reduce_model(
         fem = fem.pop()
     mesh = fem.mesh
     scalar_mass = fem.scalar_mass
+    pattern = fem.pattern
     if options.method not in METHODS:
         raise InputError(f"unknown method {options.method!r} (one of {', '.join(METHODS)})", "--method")
     if options.fmax_hz is None and (options.n_modes is None or options.n_modes < 1):
@@ -449,7 +450,8 @@ def reduce_model(
     if options.rotating:
         with step("spin terms (gyroscopic, softening, centrifugal, stiffening)", progress):
             rot = rotating_terms(mesh, materials, scalar_mass, model.T, basis.vectors[:, basis.n_rigid:],
-                                 None, progress, displacement=u_centrifugal, shape_shape=invariants.shape_shape)
+                                 None, progress, displacement=u_centrifugal, shape_shape=invariants.shape_shape,
+                                 pattern=pattern)
     with step("display surface", progress):
         tri = boundary_triangles(mesh)
         surface_nodes, local = np.unique(tri, return_inverse=True)

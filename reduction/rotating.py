@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from fe.assembly import Materials
+from fe.assembly import Materials, NodePattern
 from fe.mesh import Mesh
 from fe.rotating import NodeScalarProduct, centrifugal_load, geometric_stiffness_scalar, skew
 from fe.solvers.products import block_product
@@ -98,6 +98,7 @@ def rotating_terms(
     progress: bool = False,
     displacement: np.ndarray | None = None,
     shape_shape: np.ndarray | None = None,
+    pattern: NodePattern | None = None,
 ) -> RotatingTerms:
     """Project the spin terms on the elastic vectors ``elastic`` (nq, m) of the coupled DOFs.
 
@@ -105,7 +106,8 @@ def rotating_terms(
     needed, and its factor can be freed before K_sigma is assembled and projected).
     ``shape_shape``: the mass invariants' P of the same vectors, if already formed (else formed
     here). G and C are sums over it (:func:`spin_matrices`), not two more projections over the
-    mesh (6.8 of 13.1 s at 196 k DOF, 380 vectors)."""
+    mesh (6.8 of 13.1 s at 196 k DOF, 380 vectors). ``pattern``: the mesh's node-pair pattern
+    (:attr:`fe.assembly.FEModel.pattern`), if at hand, for K_sigma."""
     T = sp.csr_matrix(T)
     Tt = T.T.tocsr()
     T_product, Tt_product = block_product(T), block_product(Tt)  # wrapped once for the projections
@@ -120,7 +122,7 @@ def rotating_terms(
     u0_q = centrifugal_displacement(mesh, scalar_mass, T, relief) if displacement is None else displacement
     sigma0, _ = gauss_point_stresses(mesh, T @ u0_q, materials)
     # K_sigma = S (x) I3: products with its node-pair matrix S, never the expanded (3N, 3N) one
-    K_geo = NodeScalarProduct(geometric_stiffness_scalar(mesh, sigma0, progress=progress))
+    K_geo = NodeScalarProduct(geometric_stiffness_scalar(mesh, sigma0, pattern, progress))
     Ks = _project(T_product, Tt_product, K_geo, elastic)
     return RotatingTerms(G, C, L, H, Ks, u0_q)  # projected() returns them exactly (skew-)symmetric
 

@@ -86,3 +86,20 @@ def test_node_scalar_product_is_the_expanded_geometric_stiffness(cylinder_model)
     assert np.abs(product @ X - expanded @ X).max() <= 1e-12 * scale * mesh.n_nodes ** 0.5
     assert np.abs(product @ X[:, 0] - expanded @ X[:, 0]).max() <= 1e-12 * scale * mesh.n_nodes ** 0.5
     assert (product @ X[:, 1:3]).shape == (mesh.n_dofs, 2)
+
+
+def test_the_assembled_models_pattern_gives_the_same_geometric_stiffness(cylinder_model):
+    """The node-pair pattern kept by ``assemble`` is the mesh's own (M_s's indices), and K_sigma
+    assembled on it is the one assembled on a pattern made anew."""
+    import scipy.sparse as sp
+
+    from fe.assembly import node_pattern
+    from fe.rotating import geometric_stiffness_scalar
+
+    mesh = cylinder_model.mesh
+    kept, fresh = cylinder_model.pattern, node_pattern(mesh)
+    assert np.array_equal(kept.indptr, fresh.indptr) and np.array_equal(kept.indices, fresh.indices)
+    assert np.array_equal(cylinder_model.scalar_mass.indices, kept.indices)
+    stress = 1e6 * np.random.default_rng(6).standard_normal((mesh.n_elements, len(mesh.element.stiffness_rule.weights), 6))
+    on_kept = geometric_stiffness_scalar(mesh, stress, kept)
+    assert abs(sp.csr_matrix(on_kept) - geometric_stiffness_scalar(mesh, stress)).max() == 0.0
