@@ -133,3 +133,73 @@ def scatter_scalar(
             row = cells[e, a]
             for b in range(n_nodes):
                 data[_entry(indptr, indices, row, cells[e, b])] += element_matrices[e, a, b]
+
+
+@njit(cache=True, nogil=True)
+def add_nodal_stresses(
+    cells: np.ndarray, grad: np.ndarray, U: np.ndarray, row_of: np.ndarray, lam: np.ndarray, mu: np.ndarray,
+    extrapolate: np.ndarray, edges: np.ndarray, position: np.ndarray, total: np.ndarray, count: np.ndarray,
+) -> None:
+    """Add each element's nodal stresses of m displacement fields into ``total`` at the wanted nodes.
+
+    Per element: the displacement gradients H_ij = sum_a dN_a/dx_j u_a,i at its Gauss points,
+    the isotropic stresses there (Voigt xx, yy, zz, yz, xz, xy), extrapolated to the corners
+    (``extrapolate`` (4, q): corner values from Gauss values) and averaged onto the mid-edge nodes
+    from the corners of ``edges`` (k, 2) (none for Tet4); each node with ``position`` >= 0 gets
+    them added into total[position] (P, 6, m) and counted in count (P,).
+
+    cells (e, n); grad (e, q, n, 3) 1/m; U (rows, 3, m) m, the nodes' displacements at rows
+    ``row_of[node]``; lam, mu (e,) Pa.
+    """
+    n_el, n_q, n_nodes = grad.shape[0], grad.shape[1], grad.shape[2]
+    m = U.shape[2]
+    H = np.empty((n_q, 3, 3, m))
+    gp = np.empty((n_q, 6, m))
+    corner = np.empty((4, 6, m))
+    for e in range(n_el):
+        wanted = False
+        for a in range(n_nodes):
+            if position[cells[e, a]] >= 0:
+                wanted = True
+        if not wanted:
+            continue
+        H[:] = 0.0
+        for a in range(n_nodes):
+            r = row_of[cells[e, a]]
+            for q in range(n_q):
+                for j in range(3):
+                    g = grad[e, q, a, j]
+                    for i in range(3):
+                        for k in range(m):
+                            H[q, i, j, k] += g * U[r, i, k]
+        la, mu2, mu1 = lam[e], 2.0 * mu[e], mu[e]
+        for q in range(n_q):
+            for k in range(m):
+                vol = H[q, 0, 0, k] + H[q, 1, 1, k] + H[q, 2, 2, k]
+                gp[q, 0, k] = la * vol + mu2 * H[q, 0, 0, k]
+                gp[q, 1, k] = la * vol + mu2 * H[q, 1, 1, k]
+                gp[q, 2, k] = la * vol + mu2 * H[q, 2, 2, k]
+                gp[q, 3, k] = mu1 * (H[q, 1, 2, k] + H[q, 2, 1, k])
+                gp[q, 4, k] = mu1 * (H[q, 0, 2, k] + H[q, 2, 0, k])
+                gp[q, 5, k] = mu1 * (H[q, 0, 1, k] + H[q, 1, 0, k])
+        corner[:] = 0.0
+        for c in range(4):
+            for q in range(n_q):
+                x = extrapolate[c, q]
+                for s in range(6):
+                    for k in range(m):
+                        corner[c, s, k] += x * gp[q, s, k]
+        for a in range(n_nodes):
+            p = position[cells[e, a]]
+            if p < 0:
+                continue
+            count[p] += 1.0
+            if a < 4:
+                for s in range(6):
+                    for k in range(m):
+                        total[p, s, k] += corner[a, s, k]
+            else:
+                c0, c1 = edges[a - 4, 0], edges[a - 4, 1]
+                for s in range(6):
+                    for k in range(m):
+                        total[p, s, k] += 0.5 * (corner[c0, s, k] + corner[c1, s, k])

@@ -10,10 +10,10 @@ nodes and for all vectors at once.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from fe.assembly import Materials, element_materials
 from fe.geometry import element_geometry
+from fe.kernels import add_nodal_stresses
 from fe.mesh import Mesh
 from wheelflex.errors import InputError
 
@@ -96,32 +96,17 @@ def stress_modes(
         row_of[np.asarray(vector_nodes)] = np.arange(len(vector_nodes))
         if np.any(row_of[mesh.cells[elements]] < 0):
             raise ValueError("vector_nodes misses nodes of the elements around the stress nodes")
-    U = np.asarray(vectors).reshape(-1, 3, m)
+    U = np.ascontiguousarray(np.asarray(vectors, dtype=float).reshape(-1, 3, m))
+    # (compiled: the per-chunk numpy form, its (e, q, 3, 3, m) temporaries and a dense sum into
+    # every stress node per chunk, took 4.7-7.0 s at 1.1 M DOF, 133 fields on 29 620 nodes)
+    if extrapolate is None:
+        extrapolate = np.ones((4, L.shape[0]))  # one Gauss point: its value at every corner
+    edges = np.zeros((0, 2), dtype=np.int64) if edges is None else edges.astype(np.int64)
     for start in range(0, elements.size, chunk):
         el = elements[start:start + chunk]
         _, grad = element_geometry(mesh, el, rule.points)  # (e, q, n, 3)
-        H = np.einsum("eqnj,enim->eqijm", grad, U[row_of[mesh.cells[el]]], optimize=True)
-        lam = lam_all[el][:, None, None]
-        mu = mu_all[el][:, None, None]
-        vol = H[:, :, 0, 0] + H[:, :, 1, 1] + H[:, :, 2, 2]
-        gp = np.empty(H.shape[:2] + (6, m))
-        for k in range(3):
-            gp[:, :, k] = lam * vol + 2 * mu * H[:, :, k, k]
-        for k, (i, j) in enumerate(((1, 2), (0, 2), (0, 1))):
-            gp[:, :, 3 + k] = mu * (H[:, :, i, j] + H[:, :, j, i])
-        corner = np.repeat(gp, 4, axis=1) if extrapolate is None else np.einsum("cq,eqkm->eckm", extrapolate, gp)
-        if edges is not None:
-            nodal = np.concatenate([corner, 0.5 * (corner[:, edges[:, 0]] + corner[:, edges[:, 1]])], axis=1)
-        else:
-            nodal = corner
-        pos = position[mesh.cells[el]]  # (e, n)
-        hit = pos >= 0
-        # the sum over the elements around each node as a sparse product (np.add.at, its
-        # unbuffered scatter, took a quarter of the step at 958 k DOF, 132 vectors)
-        rows = pos[hit]
-        gather = sp.csr_matrix((np.ones(rows.size), (rows, np.arange(rows.size))), shape=(nodes.size, rows.size))
-        total += (gather @ nodal[hit].reshape(rows.size, -1)).reshape(total.shape)
-        count += np.bincount(rows, minlength=nodes.size)
+        add_nodal_stresses(mesh.cells[el], grad, U, row_of, lam_all[el], mu_all[el], extrapolate, edges,
+                           position, total, count)
     if np.any(count == 0):
         raise InputError("a stress node has no element of the chosen blocks around it", mesh.source, "stress nodes")
     return total / count[:, None, None]
