@@ -213,6 +213,12 @@ class CoupledMatrix:
             raise TypeError("a CoupledMatrix multiplies dense blocks; use tocsr() for a sparse product")
         return self.fast_product(np.float64) @ X
 
+    def matvec(self, x: np.ndarray) -> np.ndarray:
+        """A x, for scipy's ``aslinearoperator`` (ARPACK's products with M)."""
+        return self @ np.asarray(x).reshape(-1)
+
+    rmatvec = matvec  # (A is symmetric)
+
     def diagonal(self) -> np.ndarray:
         """diag A, (n,): diag S + 2 diag(E^T B) + diag(E^T D E)."""
         d = self.S.diagonal().astype(float)

@@ -124,3 +124,12 @@ def test_the_static_check_takes_the_attachment_solves_for_the_interface_loads(mo
     fresh = np.einsum("ik,ik->k", F, seen["fresh"])
     for pair, full in zip(body.static, fresh):
         assert pair.full == pytest.approx(full, rel=1e-10)
+
+
+def test_the_benchmarks_baseline_settings_reduce_a_coupled_model_as_the_default_does():
+    """ARPACK (scipy eigsh) and one solve per load, the benchmark's baseline, on a model whose
+    coupled K and M are kept as their parts (an RBE3): the frequencies of block Lanczos (whose
+    search stops at a Lanczos residual of 3e-4: 4e-6 apart at most here, in the highest vectors)."""
+    default = reduce_model(_model(), STEEL, OPTIONS)
+    baseline = reduce_model(_model(), STEEL, dataclasses.replace(OPTIONS, eigen_method="arpack", rhs_block=1))
+    assert np.abs(baseline.frequencies_hz / default.frequencies_hz - 1).max() < 2e-5
