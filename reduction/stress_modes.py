@@ -21,13 +21,30 @@ from wheelflex.errors import InputError
 _TET_FACES = np.array([[0, 1, 2], [0, 1, 3], [1, 2, 3], [0, 2, 3]])
 
 
+def _single_faces(faces: np.ndarray, n_nodes: int) -> np.ndarray:
+    """Which corner triangles (f, 3) occur once (mask (f,)): each sorted triangle as one integer
+    key, a, b, c < N giving (a N + b) N + c (below 2^63 for N up to 2 million nodes), counted
+    by sorting the keys (numpy's unique over rows took 1.1 s for a 1.1 M-DOF wheelset)."""
+    ordered = np.sort(faces, axis=1).astype(np.int64)
+    if n_nodes ** 3 >= 2 ** 63:
+        _, inverse, counts = np.unique(ordered, axis=0, return_inverse=True, return_counts=True)
+        return counts[inverse.ravel()] == 1
+    keys = (ordered[:, 0] * n_nodes + ordered[:, 1]) * n_nodes + ordered[:, 2]
+    order = np.argsort(keys, kind="stable")
+    sorted_keys = keys[order]
+    differs = sorted_keys[1:] != sorted_keys[:-1]
+    alone = np.concatenate([[True], differs]) & np.concatenate([differs, [True]])
+    out = np.empty(keys.size, dtype=bool)
+    out[order] = alone
+    return out
+
+
 def boundary_triangles(mesh: Mesh, cells: np.ndarray | None = None) -> np.ndarray:
     """Corner triangles (f, 3) of the faces that belong to one element only (the outer surface of
     ``cells``, default the whole mesh), as node indices."""
     cells = mesh.cells if cells is None else cells
     faces = cells[:, :4][:, _TET_FACES].reshape(-1, 3)
-    _, inverse, counts = np.unique(np.sort(faces, axis=1), axis=0, return_inverse=True, return_counts=True)
-    return faces[counts[inverse.ravel()] == 1]
+    return faces[_single_faces(faces, mesh.n_nodes)]
 
 
 def block_surface_nodes(mesh: Mesh, block: str) -> np.ndarray:
@@ -35,9 +52,7 @@ def block_surface_nodes(mesh: Mesh, block: str) -> np.ndarray:
     if block not in mesh.block_names:
         raise InputError(f"no volume block {block!r} (blocks: {', '.join(mesh.block_names)})", mesh.source, block)
     cells = mesh.cells[mesh.cell_blocks == mesh.block_names.index(block)]
-    faces = np.sort(cells[:, :4][:, _TET_FACES].reshape(-1, 3), axis=1)
-    _, inverse, counts = np.unique(faces, axis=0, return_inverse=True, return_counts=True)
-    on_boundary = (counts[inverse.ravel()] == 1).reshape(-1, 4)
+    on_boundary = _single_faces(cells[:, :4][:, _TET_FACES].reshape(-1, 3), mesh.n_nodes).reshape(-1, 4)
     cell_idx, face_idx = np.nonzero(on_boundary)
     corners = _TET_FACES[face_idx]  # (f, 3) local corner indices
     nodes = [np.take_along_axis(cells[cell_idx], corners, axis=1).ravel()]
