@@ -200,9 +200,14 @@ class CoupledMatrix:
         self.shape = self.S.shape
         self.dtype = np.dtype(np.float64)
         self.node_blocks = node_blocks
-        self.fast_product = functools.cache(self._product)
+        self._products = functools.cache(self._product)
 
-    def _product(self, dtype) -> object:
+    def fast_product(self, dtype: type = np.float64) -> object:
+        """The product for :func:`block_product`, made once per precision (``np.float64`` and
+        ``np.dtype('float64')`` are the same one)."""
+        return self._products(np.dtype(dtype))
+
+    def _product(self, dtype: np.dtype) -> object:
         S = block_product(self.S, dtype, node_blocks=self.node_blocks)
         if not self.E.shape[0]:
             return S
@@ -253,7 +258,8 @@ def with_fast_product(A: sp.spmatrix, product: Callable[[type], object]) -> sp.c
     A = sp.csr_matrix(A)
     out = _WithFastProduct((A.data, A.indices, A.indptr), shape=A.shape)
     out.has_sorted_indices = A.has_sorted_indices
-    out.fast_product = functools.cache(lambda dtype: product(np.dtype(dtype)))
+    made = functools.cache(product)  # (keyed by np.dtype: np.float64 and 'float64' are one product)
+    out.fast_product = lambda dtype: made(np.dtype(dtype))
     return out
 
 

@@ -157,6 +157,10 @@ def test_coupled_matrices_are_the_congruent_products(cylinder_model, monkeypatch
     X = np.random.default_rng(3).standard_normal((model.M.shape[0], 5))
     fast = block_product(model.M)
     assert isinstance(fast, CoupledProduct) and block_product(model.K) is block_product(model.K)
+    # one product per precision, however it is named (block Lanczos asks with np.dtype, others with
+    # the scalar type), for the parts and their CSR sum alike
+    for matrix in (model.mass, model.M, model.stiffness):
+        assert block_product(matrix, np.float64) is block_product(matrix, np.dtype("float64"))
     exact_k = sp.csr_matrix(model.K) @ X
     assert np.abs(block_product(model.K) @ X - exact_k).max() <= 1e-14 * np.abs(exact_k).max()
     exact = sp.csr_matrix(model.M) @ X
