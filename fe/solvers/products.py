@@ -229,8 +229,7 @@ class CoupledMatrix:
         d = self.S.diagonal().astype(float)
         if self.E.shape[0]:
             d += 2.0 * np.asarray(self.E.multiply(self.B).sum(axis=0)).ravel()
-            DE = self.D @ self.E if sp.issparse(self.D) else sp.csr_matrix(self.D) @ self.E
-            d += np.asarray(sp.csr_matrix(DE).multiply(self.E).sum(axis=0)).ravel()
+            d += np.asarray((sp.csr_matrix(self.D) @ self.E).multiply(self.E).sum(axis=0)).ravel()
         return d
 
     def tocsr(self) -> sp.csr_matrix:
@@ -239,8 +238,7 @@ class CoupledMatrix:
         if not self.E.shape[0]:
             return with_fast_product(self.S, self.fast_product)
         lower = self.E.T @ self.B  # (n, n): E^T B; B^T E is its transpose
-        D = self.D if sp.issparse(self.D) else sp.csr_matrix(self.D)
-        couplings = (lower + lower.T + self.E.T @ D @ self.E).tocsr()
+        couplings = (lower + lower.T + self.E.T @ sp.csr_matrix(self.D) @ self.E).tocsr()
         return with_fast_product(linear_combination(self.S, couplings, 1.0), self.fast_product)
 
 
@@ -261,14 +259,6 @@ def with_fast_product(A: sp.spmatrix, product: Callable[[type], object]) -> sp.c
     made = functools.cache(product)  # (keyed by np.dtype: np.float64 and 'float64' are one product)
     out.fast_product = lambda dtype: made(np.dtype(dtype))
     return out
-
-
-def with_kept_product(A: sp.spmatrix) -> sp.csr_matrix:
-    """A (sharing its arrays) whose :func:`block_product`, in block form where A is made of node
-    blocks, is made once and kept for A's lifetime: for a stiffness multiplied many times (the
-    block form costs 0.8-1.7 s and 0.8 GB to build for a coupled wheelset K at 958 k DOF)."""
-    plain = sp.csr_matrix(A)
-    return with_fast_product(plain, lambda dtype: block_product(plain, dtype, node_blocks=True))
 
 
 class _WithFastProduct(sp.csr_matrix):

@@ -49,8 +49,9 @@ def test_single_precision_product_is_float32_and_close(use_mkl, monkeypatch):
 def test_a_matrix_of_node_blocks_is_multiplied_in_block_form(dtype):
     """A matrix of whole 3 x 3 blocks (a stiffness) goes to MKL in BSR form where asked, with
     scipy's product to rounding; a matrix whose blocks would be mostly zeros (a mass M_s (x) I3)
-    stays in CSR; a kept product is made once, in block form."""
-    from fe.solvers.products import with_kept_product
+    stays in CSR; a kept product (a coupled stiffness's, here with no couplings) is made once, in
+    block form, and is its CSR sum's too."""
+    from fe.solvers.products import CoupledMatrix
 
     rng = np.random.default_rng(7)
     pattern = _matrix(400, 8)
@@ -66,7 +67,8 @@ def test_a_matrix_of_node_blocks_is_multiplied_in_block_form(dtype):
     assert np.abs(product @ X[:, 0].astype(dtype) - exact[:, 0]).max() <= tolerance * np.abs(exact).max()
     mass = sp.kron(pattern, sp.identity(3)).tocsr()
     assert block_product(mass, dtype, node_blocks=True)._matrix.format == "csr"
-    kept = with_kept_product(A)
-    assert block_product(kept, dtype) is block_product(kept, dtype)
+    none = sp.csr_matrix((0, A.shape[0]))
+    kept = CoupledMatrix(A, none, none, np.zeros((0, 0)), node_blocks=True)
+    assert block_product(kept, dtype) is block_product(kept, dtype) is block_product(kept.tocsr(), dtype)
     assert block_product(kept, dtype)._matrix.format == "bsr"
     assert np.abs(block_product(kept, dtype) @ X.astype(dtype) - exact).max() <= tolerance * np.abs(exact).max()
