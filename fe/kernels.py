@@ -149,7 +149,8 @@ def add_nodal_stresses(
     them added into total[position] (P, 6, m) and counted in count (P,).
 
     cells (e, n); grad (e, q, n, 3) 1/m; U (rows, 3, m) m, the nodes' displacements at rows
-    ``row_of[node]``; lam, mu (e,) Pa.
+    ``row_of[node]``; lam, mu (e,) Pa. (Every element given is integrated: the caller passes
+    those around the wanted nodes.)
     """
     n_el, n_q, n_nodes = grad.shape[0], grad.shape[1], grad.shape[2]
     m = U.shape[2]
@@ -157,12 +158,6 @@ def add_nodal_stresses(
     gp = np.empty((n_q, 6, m))
     corner = np.empty((4, 6, m))
     for e in range(n_el):
-        wanted = False
-        for a in range(n_nodes):
-            if position[cells[e, a]] >= 0:
-                wanted = True
-        if not wanted:
-            continue
         H[:] = 0.0
         for a in range(n_nodes):
             r = row_of[cells[e, a]]

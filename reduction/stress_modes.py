@@ -95,8 +95,10 @@ def stress_modes(
     elements = np.flatnonzero(near)
     rule = mesh.element.stiffness_rule
     L = np.column_stack([1.0 - rule.points.sum(axis=1), rule.points])
-    extrapolate = None if L.shape[0] == 1 else np.linalg.inv(L)  # Gauss values -> corner values
-    edges = np.array(mesh.element.edges) if mesh.element.n_nodes == 10 else None
+    # Gauss values -> corner values (one Gauss point: its value at every corner), and the corners
+    # of each mid-edge node (none for Tet4)
+    extrapolate = np.ones((4, 1)) if L.shape[0] == 1 else np.linalg.inv(L)
+    edges = np.array(mesh.element.edges if mesh.element.n_nodes == 10 else np.zeros((0, 2)), dtype=np.int64)
     m = vectors.shape[1]
     position = np.full(mesh.n_nodes, -1)
     position[nodes] = np.arange(nodes.size)
@@ -114,9 +116,6 @@ def stress_modes(
     U = np.ascontiguousarray(np.asarray(vectors, dtype=float).reshape(-1, 3, m))
     # (compiled: the per-chunk numpy form, its (e, q, 3, 3, m) temporaries and a dense sum into
     # every stress node per chunk, took 4.7-7.0 s at 1.1 M DOF, 133 fields on 29 620 nodes)
-    if extrapolate is None:
-        extrapolate = np.ones((4, L.shape[0]))  # one Gauss point: its value at every corner
-    edges = np.zeros((0, 2), dtype=np.int64) if edges is None else edges.astype(np.int64)
     for start in range(0, elements.size, chunk):
         el = elements[start:start + chunk]
         _, grad = element_geometry(mesh, el, rule.points)  # (e, q, n, 3)
