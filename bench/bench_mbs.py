@@ -6,8 +6,9 @@ contact, so our free spinning body is timed too for a like-for-like ratio).
 The body: the `standard` preset reduced with 60 free-free modes, RBE3 journals and tread harmonics
 to n = 4 (cached in bench/cache/). The scenario: 300 km/h, 140 kN axle load, a 50 mm flat on the
 right wheel, the co-running track; run by the full floating frame and by the model linearised
-about steady rolling (``run.model = "linear"``, timed over ten times the steps, after a short
-run that compiles it). Each contender runs in its own process with one BLAS thread.
+about steady rolling (``run.model = "linear"``, timed over one whole simulated second, the
+target's own measure, after a short run that compiles it). Each contender runs in its own
+process with one BLAS thread.
 Writes bench/results/mbs.json.
 """
 
@@ -21,8 +22,9 @@ from pathlib import Path
 from common import CACHE, ROOT, run_child, write_results
 
 STEPS = 2000
-#: the linear model (run.model = "linear") runs ten times as many steps for a steadier figure
-LINEAR_STEPS = 20000
+#: the linear model (run.model = "linear") runs one simulated second, as the target is put (runs of
+#: 0.2 s took 7.9-11.7 µs a step, one after the other on 2026-12-24)
+LINEAR_STEPS = 100_000
 STEP = 1e-5
 
 SCENARIO = """

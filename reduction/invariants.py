@@ -55,14 +55,16 @@ class MassInvariants:
 
 
 def mass_invariants(
-    scalar_mass: sp.spmatrix, coordinates: np.ndarray, T: sp.spmatrix, elastic: np.ndarray, chunk: int = 128
+    scalar_mass: sp.spmatrix, coordinates: np.ndarray, T: sp.spmatrix, elastic: np.ndarray, chunk: int = 128,
+    node_shapes: np.ndarray | None = None,
 ) -> MassInvariants:
     """Invariants of ``elastic`` (nq, m) coupled-DOF vectors; positions ``coordinates`` (N, 3), m.
 
     The vectors are taken ``chunk`` columns at a time: the first-order terms and the diagonal
     block of P from each block as it is formed, each block below the diagonal from one more
     product with T (at 374 vectors: 6 products with T by 128 columns, against 27 by 64 with the
-    first-order terms in a pass of their own: 5.0 against 7.6–8.1 s at 196 k DOF)."""
+    first-order terms in a pass of their own: 5.0 against 7.6–8.1 s at 196 k DOF).
+    ``node_shapes``: T elastic (3N, m), where the caller has it (no product with T is then taken)."""
     X = np.asarray(coordinates, dtype=float)
     n_nodes = X.shape[0]
     Ms = sp.csr_matrix(scalar_mass)
@@ -71,12 +73,20 @@ def mass_invariants(
     T = block_product(sp.csr_matrix(T))
     Ms_product = block_product(Ms)
     m = elastic.shape[1]
+    if node_shapes is not None and node_shapes.shape != (3 * n_nodes, m):
+        raise ValueError(f"node_shapes {node_shapes.shape} are not T elastic, ({3 * n_nodes}, {m})")
+
+    def shapes(start: int) -> np.ndarray:
+        """T elastic[:, start:start + chunk] as (N, 3, c)."""
+        block = T @ elastic[:, start:start + chunk] if node_shapes is None else node_shapes[:, start:start + chunk]
+        return np.ascontiguousarray(block).reshape(n_nodes, 3, -1)
+
     S = np.empty((m, 3, 3))
     ct = np.empty((3, m))
     P = np.empty((m, m, 3, 3))
     starts = range(0, m, chunk)
     for a in starts:
-        UA = (T @ elastic[:, a:a + chunk]).reshape(n_nodes, 3, -1)
+        UA = shapes(a)
         U = UA.reshape(n_nodes, -1)  # (N, 3c), columns (r, j)
         c = UA.shape[2]
         S[a:a + chunk] = (MX.T @ U).reshape(3, 3, c).transpose(2, 0, 1)  # sum_a MX[a, p] U[a, r, c]
@@ -86,7 +96,7 @@ def mass_invariants(
         for b in starts:
             if b > a:
                 break
-            UB = UA if b == a else (T @ elastic[:, b:b + chunk]).reshape(n_nodes, 3, -1)
+            UB = UA if b == a else shapes(b)
             cb, ca = UB.shape[2], WA.shape[2]
             # rows (p, i), columns (r, j); by row chunks on both threads (90 GFLOP at 958 k DOF, 126
             # vectors: the step took 4.3 s with one BLAS call on one thread, 3.2-3.5 s so)

@@ -446,12 +446,16 @@ def reduce_model(
             if extra is not None:
                 S, centrifugal_stress = np.ascontiguousarray(S[:, :, :-1]), S[:, :, -1].copy()
     with step("mass invariants", progress):
-        invariants = mass_invariants(scalar_mass, mesh.nodes, model.T, basis.vectors[:, basis.n_rigid:])
+        # the elastic vectors at the nodes, T V (3N, m), once for the invariants and K_sigma's projection
+        node_shapes = block_product(model.T) @ basis.vectors[:, basis.n_rigid:]
+        invariants = mass_invariants(scalar_mass, mesh.nodes, model.T, basis.vectors[:, basis.n_rigid:],
+                                     node_shapes=node_shapes)
     if options.rotating:
         with step("spin terms (gyroscopic, softening, centrifugal, stiffening)", progress):
             rot = rotating_terms(mesh, materials, scalar_mass, model.T, basis.vectors[:, basis.n_rigid:],
                                  None, progress, displacement=u_centrifugal, shape_shape=invariants.shape_shape,
-                                 pattern=pattern)
+                                 pattern=pattern, node_shapes=node_shapes)
+    del node_shapes
     with step("display surface", progress):
         tri = boundary_triangles(mesh)
         surface_nodes, local = np.unique(tri, return_inverse=True)

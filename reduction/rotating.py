@@ -99,6 +99,7 @@ def rotating_terms(
     displacement: np.ndarray | None = None,
     shape_shape: np.ndarray | None = None,
     pattern: NodePattern | None = None,
+    node_shapes: np.ndarray | None = None,
 ) -> RotatingTerms:
     """Project the spin terms on the elastic vectors ``elastic`` (nq, m) of the coupled DOFs.
 
@@ -107,23 +108,28 @@ def rotating_terms(
     ``shape_shape``: the mass invariants' P of the same vectors, if already formed (else formed
     here). G and C are sums over it (:func:`spin_matrices`), not two more projections over the
     mesh (6.8 of 13.1 s at 196 k DOF, 380 vectors). ``pattern``: the mesh's node-pair pattern
-    (:attr:`fe.assembly.FEModel.pattern`), if at hand, for K_sigma."""
+    (:attr:`fe.assembly.FEModel.pattern`), if at hand, for K_sigma. ``node_shapes``: T elastic
+    (3N, m), if at hand (the mass invariants' vectors): K_sigma is then projected on them, without
+    the products with T and T^T of every block."""
     T = sp.csr_matrix(T)
-    Tt = T.T.tocsr()
-    T_product, Tt_product = block_product(T), block_product(Tt)  # wrapped once for the projections
+    if node_shapes is not None and node_shapes.shape != (T.shape[0], elastic.shape[1]):
+        raise ValueError(f"node_shapes {node_shapes.shape} are not T elastic, ({T.shape[0]}, {elastic.shape[1]})")
     if shape_shape is None:
-        shape_shape = mass_invariants(scalar_mass, mesh.nodes, T, elastic).shape_shape
+        shape_shape = mass_invariants(scalar_mass, mesh.nodes, T, elastic, node_shapes=node_shapes).shape_shape
     if shape_shape.shape != (elastic.shape[1], elastic.shape[1], 3, 3):
         raise ValueError(f"shape_shape {shape_shape.shape} is not that of {elastic.shape[1]} vectors")
     G, C = spin_matrices(shape_shape)
     # L is the centrifugal load of a unit spin; H = (M_s (x) e~) X is (M_s X) e~^T by nodes, no (3N, 3N) operator
-    L = elastic.T @ (Tt @ centrifugal_load(scalar_mass, mesh.nodes, 1.0, SPIN_AXIS))
-    H = elastic.T @ (Tt @ (np.asarray(sp.csr_matrix(scalar_mass) @ mesh.nodes) @ skew(SPIN_AXIS).T).ravel())
+    L = elastic.T @ (T.T @ centrifugal_load(scalar_mass, mesh.nodes, 1.0, SPIN_AXIS))
+    H = elastic.T @ (T.T @ (np.asarray(sp.csr_matrix(scalar_mass) @ mesh.nodes) @ skew(SPIN_AXIS).T).ravel())
     u0_q = centrifugal_displacement(mesh, scalar_mass, T, relief) if displacement is None else displacement
     sigma0, _ = gauss_point_stresses(mesh, T @ u0_q, materials)
     # K_sigma = S (x) I3: products with its node-pair matrix S, never the expanded (3N, 3N) one
     K_geo = NodeScalarProduct(geometric_stiffness_scalar(mesh, sigma0, pattern, progress))
-    Ks = _project(T_product, Tt_product, K_geo, elastic)
+    if node_shapes is None:
+        Ks = _project(T, T.T.tocsr(), K_geo, elastic)
+    else:
+        Ks = projected(K_geo, node_shapes, chunk=128)  # (T V)^T K_geo (T V) = V^T (T^T K_geo T) V
     return RotatingTerms(G, C, L, H, Ks, u0_q)  # projected() returns them exactly (skew-)symmetric
 
 

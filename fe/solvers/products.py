@@ -115,14 +115,21 @@ class MklProduct:
     def __matmul__(self, X: np.ndarray) -> np.ndarray:
         X = np.asarray(X, dtype=self.dtype)
         vector = X.ndim == 1
-        X = np.ascontiguousarray(X.reshape(X.shape[0], -1))
+        X = X.reshape(X.shape[0], -1)
         b = X.shape[1]
+        # a block of whole columns of a wider row-major array (basis.vectors[:, 6:]) is read in
+        # place with its row stride as the leading dimension: no (n, b) copy
+        size = X.itemsize
+        strided = (b == 1 or X.strides[1] == size) and X.strides[0] % size == 0 and X.strides[0] >= b * size
+        if not strided:
+            X = np.ascontiguousarray(X)
+        leading = X.strides[0] // size if X.shape[0] > 1 else b
         Y = np.empty((self.shape[0], b), dtype=self.dtype)
         if b == 0:  # (MKL refuses an empty block)
             return Y
         status = self._mm(
             _SPARSE_OPERATION_NON_TRANSPOSE, 1.0, self._handle, self._descr, _SPARSE_LAYOUT_ROW_MAJOR,
-            X.ctypes.data, b, b, 0.0, Y.ctypes.data, b,
+            X.ctypes.data, b, leading, 0.0, Y.ctypes.data, b,
         )
         if status != 0:
             raise RuntimeError(f"mkl_sparse_?_mm failed with status {status}")

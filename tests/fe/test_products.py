@@ -26,6 +26,24 @@ def test_double_product_is_scipys_to_rounding(columns):
     assert np.abs(Y - A @ X).max(initial=0.0) <= 1e-13 * np.abs(A @ X).max(initial=0.0)
 
 
+@needs_mkl
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("columns", [slice(6, None), slice(3, 4), slice(0, 9, 2), slice(None, None, -1)])
+def test_a_block_of_columns_is_multiplied_where_it_lies(dtype, columns):
+    """Whole columns of a wider row-major array (the elastic part of a basis) are read in place,
+    with its row stride; other views (every second column, reversed) are copied first: every
+    one gives the product of the block, in the CSR matrix and in block form."""
+    A = _matrix(2001)
+    wide = np.random.default_rng(7).standard_normal((A.shape[0], 12)).astype(dtype)
+    X = wide[:, columns]
+    exact = A @ np.ascontiguousarray(X, dtype=np.float64)
+    tol = 1e-13 if dtype == np.float64 else 1e-5
+    for product in (MklProduct(A, dtype), MklProduct(A, dtype, sp.bsr_matrix(A, blocksize=(3, 3)))):
+        Y = product @ X
+        assert Y.shape == X.shape and Y.flags.c_contiguous
+        assert np.abs(Y - exact).max() <= tol * np.abs(exact).max()
+
+
 @pytest.mark.parametrize("use_mkl", [True, False])
 def test_single_precision_product_is_float32_and_close(use_mkl, monkeypatch):
     if use_mkl and _mkl_sparse() is None:

@@ -100,3 +100,35 @@ def test_second_order_term_of_a_mass_normalised_basis(cylinder_model):
     MsU = np.stack([cylinder_model.scalar_mass @ U[:, r, :] for r in range(3)], axis=1)
     direct = np.einsum("api,arj->ijpr", U, MsU)
     assert np.allclose(chunked.shape_shape, direct, atol=1e-12)
+
+
+def test_given_node_shapes_give_the_same_invariants_and_stiffening(cylinder_model):
+    """The pipeline forms T V once and hands it to the invariants and to K_sigma's projection:
+    the same numbers as the products with T (and T^T) each of them takes otherwise, on a coupled
+    model whose T is not the identity (an RBE3 and an RBE2), chunked; wrong shapes are refused."""
+    from fe.materials import STEEL
+    from reduction.interfaces import couple, mesh_interface, rigid_interface
+    from reduction.rotating import rotating_terms
+
+    mesh = cylinder_model.mesh
+    interfaces = [mesh_interface(mesh, "bottom", "end_bottom", "rbe3"),
+                  rigid_interface("top", mesh.node_groups["end_top"], mesh.nodes)]
+    model = couple(cylinder_model.K, cylinder_model.M, mesh.nodes, interfaces)
+    V = np.random.default_rng(3).standard_normal((model.n_dofs, 7))
+    U = model.T @ V
+    plain = mass_invariants(cylinder_model.scalar_mass, mesh.nodes, model.T, V, chunk=3)
+    given = mass_invariants(cylinder_model.scalar_mass, mesh.nodes, model.T, V, chunk=3, node_shapes=U)
+    for name in ("ct", "cr", "s", "inertia_first_order", "gr", "ge", "oe", "shape_shape"):
+        a, b = getattr(plain, name), getattr(given, name)
+        assert np.allclose(a, b, rtol=0, atol=1e-12 * np.abs(a).max()), name
+    displacement = 1e-6 * np.random.default_rng(4).standard_normal(model.n_dofs)
+    args = (mesh, STEEL, cylinder_model.scalar_mass, model.T, V, None)
+    kwargs = dict(displacement=displacement, shape_shape=plain.shape_shape)
+    Ks_plain = rotating_terms(*args, **kwargs).geometric_stiffness
+    Ks_given = rotating_terms(*args, **kwargs, node_shapes=U).geometric_stiffness
+    assert np.abs(Ks_plain).max() > 0
+    assert np.allclose(Ks_given, Ks_plain, rtol=0, atol=1e-12 * np.abs(Ks_plain).max())
+    with pytest.raises(ValueError, match="node_shapes"):
+        mass_invariants(cylinder_model.scalar_mass, mesh.nodes, model.T, V, node_shapes=U[:, :6])
+    with pytest.raises(ValueError, match="node_shapes"):
+        rotating_terms(*args, **kwargs, node_shapes=U[:-3])
