@@ -16,7 +16,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from fe.solvers.dense import tall_rmul_inplace
-from fe.solvers.eigen import RIGID_TOLERANCE, rigid_threshold
+from fe.solvers.eigen import RIGID_TOLERANCE, fix_signs, rigid_threshold
 from fe.solvers.products import projected
 from wheelflex.errors import SolverError
 
@@ -65,22 +65,12 @@ class ReducedBasis:
         return int(self.vectors.shape[1])
 
 
-def canonical_signs(X: np.ndarray, rows: int = 65536) -> np.ndarray:
+def canonical_signs(X: np.ndarray) -> np.ndarray:
     """Flip columns of X in place so that each column's largest-magnitude entry is positive (the
-    first such entry on a tie), the rule the body file documents; row blocks keep the memory to
-    one block of |X|."""
-    best = np.zeros(X.shape[1])
-    sign = np.ones(X.shape[1])
-    for start in range(0, X.shape[0], rows):
-        block = X[start:start + rows]
-        idx = np.argmax(np.abs(block), axis=0)
-        value = block[idx, np.arange(X.shape[1])]
-        larger = np.abs(value) > best
-        best[larger] = np.abs(value[larger])
-        sign[larger] = np.where(value[larger] < 0, -1.0, 1.0)
-    for start in range(0, X.shape[0], rows):
-        X[start:start + rows] *= sign
-    return X
+    first such entry on a tie), the rule the body file documents: the eigen solver's own
+    :func:`fe.solvers.eigen.fix_signs`, by row chunks on both threads (0.85 s for this by serial
+    row blocks at 1.1 M DOF, 132 vectors)."""
+    return fix_signs(X, overwrite=True)
 
 
 def check_rigid_count(n_rigid: int, expected_rigid: int | None) -> None:

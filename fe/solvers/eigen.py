@@ -158,10 +158,14 @@ def fix_signs(shapes: np.ndarray, overwrite: bool = False) -> np.ndarray:
     idx = rows[np.argmax(values, axis=0), np.arange(m)]  # (argmax: the first chunk where chunks tie)
     signs = np.sign(shapes[idx, np.arange(m)])
     signs[signs == 0] = 1.0
-    if overwrite:
-        shapes *= signs
-        return shapes
-    return shapes * signs
+    if not overwrite:
+        return shapes * signs
+    if np.any(signs < 0):
+        def flip(a: int, b: int) -> None:
+            shapes[a:b] *= signs
+
+        over_chunks(shapes.shape[0], flip)  # (a pass over the block on both threads)
+    return shapes
 
 
 def _shift_invert(

@@ -257,3 +257,26 @@ def test_sturm_count_gives_the_modes_below_a_frequency(cylinder_model):
     for limit_hz in (0.5 * f[0], 0.5 * (f[4] + f[5]), 0.5 * (f[pair] + f[pair + 1]), 0.5 * (f[12] + f[13])):
         assert eigenvalues_below(K, M, (2 * np.pi * limit_hz) ** 2) == 6 + int(np.sum(f < limit_hz)), limit_hz
     assert eigenvalues_below(K, M, (2 * np.pi * f[3]) ** 2, solver="superlu") is None  # no inertia from SuperLU
+
+
+def test_each_mode_has_its_largest_entry_positive_and_the_first_wins_a_tie():
+    """The sign rule the body file documents: a column's largest-magnitude entry is made positive,
+    the first of equal ones deciding; taken by row chunks on the pool, so ties across chunks and
+    a column of zeros are checked too, in place and not."""
+    from fe.solvers.dense import CHUNK_ROWS
+    from fe.solvers.eigen import fix_signs
+    from reduction.basis import canonical_signs
+
+    rng = np.random.default_rng(11)
+    X = rng.uniform(-1.0, 1.0, (3 * CHUNK_ROWS + 17, 5))
+    X[3, 0], X[CHUNK_ROWS + 5, 0] = -7.0, 7.0  # a tie across chunks: the first (negative) decides
+    X[2 * CHUNK_ROWS + 1, 1] = -9.0
+    X[10, 2] = 9.0
+    X[:, 3] = 0.0
+    X[-1, 4] = -3.0  # in the last, short chunk
+    want = X * np.array([-1.0, -1.0, 1.0, 1.0, -1.0])
+    assert np.array_equal(fix_signs(X), want)
+    Y = X.copy()
+    assert fix_signs(Y, overwrite=True) is Y and np.array_equal(Y, want)
+    Z = X.copy()
+    assert canonical_signs(Z) is Z and np.array_equal(Z, want)
