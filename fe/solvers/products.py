@@ -165,15 +165,21 @@ class CoupledProduct:
         self._D = sp.csr_matrix(D, dtype=dtype) if sp.issparse(D) else np.asarray(D, dtype=dtype)
         self._Et_rows, self._Et = _nonzero_rows(self._E.T, dtype)
         self._Bt_rows, self._Bt = _nonzero_rows(self._B.T, dtype)
+        # E X and B X from the few rows of X they read (no pass over X, which S's product reads
+        # in place where it is a strided block of whole columns)
+        self._E_read, self._B_read = self._Et.T.tocsr(), self._Bt.T.tocsr()
 
     def __matmul__(self, X: np.ndarray) -> np.ndarray:
         X = np.asarray(X, dtype=self.dtype)
         vector = X.ndim == 1
-        X = np.ascontiguousarray(X.reshape(X.shape[0], -1))
+        X = X.reshape(X.shape[0], -1)
         Y = self._S @ X
-        EX = self._E @ X  # (e, b): the eliminated DOFs' motions
+        # (e, b): the eliminated DOFs' motions
+        EX = (self._E_read @ X[self._Et_rows] if self._Et_rows.size
+              else np.zeros((self._E.shape[0], X.shape[1]), self.dtype))
         if self._Et_rows.size:  # (only the rows the couplings reach are touched)
-            Y[self._Et_rows] += self._Et @ (self._B @ X + self._D @ EX)
+            BX = self._B_read @ X[self._Bt_rows] if self._Bt_rows.size else np.zeros_like(EX)
+            Y[self._Et_rows] += self._Et @ (BX + self._D @ EX)
         if self._Bt_rows.size:
             Y[self._Bt_rows] += self._Bt @ EX
         return Y[:, 0] if vector else Y
@@ -304,14 +310,21 @@ def block_product(A, dtype: type = np.float64, node_blocks: bool = False):
     return A if A.dtype == np.dtype(dtype) else A.astype(dtype)
 
 
-def projected(A, Q: np.ndarray, chunk: int = 32, skew: bool = False) -> np.ndarray:
+#: the (n, chunk) product block a projection holds at once, bytes: 1.1 M DOF x 183 vectors. Whole
+#: bases in one block where they fit: at 1.1 M DOF, 132 vectors, M and K took 1.38-1.45 and
+#: 2.26-2.28 s so against 1.94-2.09 and 2.60-2.75 s by 32 columns (the reduction's orthogonalisation,
+#: whose peak, 5.2 GiB, is far below the attachment solves' 11.2 GiB beside the factor)
+PROJECTION_BLOCK_BYTES = 3 * 2**29
+
+
+def projected(A, Q: np.ndarray, chunk: int | None = None, skew: bool = False) -> np.ndarray:
     """Q^T A Q for a symmetric (or, with ``skew``, skew-symmetric) A: a sparse matrix or anything
     with ``A @ X``. Column block by column block, so only (n, chunk) temporaries are made; each block
     is multiplied by the columns up to its own only, the other half following by symmetry.
-
-    (32 columns: MKL's product costs no more per column than with 70, 0.020 against 0.024 s at
-    1.1 M DOF, while the block's contiguous copy and product, two (n, chunk) arrays, were 2 GB of
-    a reduction's peak with 128 columns at 958 k DOF.)"""
+    ``chunk`` defaults to as many columns as PROJECTION_BLOCK_BYTES holds, at least 32 (the blocks
+    of Q are read in place: MklProduct takes a strided block of whole columns)."""
+    if chunk is None:
+        chunk = max(32, PROJECTION_BLOCK_BYTES // max(Q.shape[0] * np.dtype(np.float64).itemsize, 1))
     A = block_product(A)
     sign = -1.0 if skew else 1.0
     m = Q.shape[1]

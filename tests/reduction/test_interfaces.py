@@ -181,6 +181,11 @@ def test_coupled_matrices_are_the_congruent_products(cylinder_model, monkeypatch
         exact = sp.csr_matrix(matrix) @ X
         assert np.abs(parts @ X - exact).max() <= 1e-14 * np.abs(exact).max()
         assert np.abs(parts.diagonal() - matrix.diagonal()).max() <= 1e-14 * np.abs(matrix.diagonal()).max()
+        # a block of whole columns of a wider array (a basis's elastic part), read where it lies
+        wide = np.hstack([X, np.ones((X.shape[0], 2))])[:, 1:6]
+        assert not wide.flags.c_contiguous
+        strided = sp.csr_matrix(matrix) @ np.ascontiguousarray(wide)
+        assert np.abs(block_product(parts) @ wide - strided).max() <= 1e-14 * np.abs(strided).max()
     rbe3_only = couple(cylinder_model.K, cylinder_model.M, mesh.nodes, interfaces[1:])
     assert isinstance(rbe3_only.stiffness.D, np.ndarray) and "K" not in vars(rbe3_only)
     Y = np.random.default_rng(4).standard_normal((rbe3_only.n_dofs, 3))
