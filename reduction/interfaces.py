@@ -270,6 +270,18 @@ class CoupledModel:
         q_of[self.free_dofs] = np.arange(n_free)
         return q_of[full]
 
+    def node_order(self, n_nodes: int) -> np.ndarray:
+        """The mesh's nodes in the order q meets them (its first DOF of each), then the nodes q
+        holds no DOF of (RBE2 slaves): a permutation of the nodes that keeps q's locality (a
+        banded order where the mesh's is scattered), for products over node-interleaved blocks."""
+        node = self.free_dofs // 3
+        seen = np.zeros(n_nodes, dtype=bool)
+        # the first DOF of each node in q's order (np.unique's first occurrences, kept in order)
+        _, where = np.unique(node, return_index=True)
+        first_in_q = node[np.sort(where)]
+        seen[first_in_q] = True
+        return np.concatenate([first_in_q, np.flatnonzero(~seen)])
+
     @property
     def all_interface_dofs(self) -> np.ndarray:
         """Every interface DOF in q, interface by interface."""

@@ -70,7 +70,7 @@ def mass_invariants(
     Ms = sp.csr_matrix(scalar_mass)
     MX = np.asarray(Ms @ X)  # (N, 3): int rho N_a x dV
     ones = np.asarray(Ms.sum(axis=1)).ravel()  # (N,): int rho N_a dV
-    T = block_product(sp.csr_matrix(T))
+    T = block_product(sp.csr_matrix(T)) if node_shapes is None else None  # (only to form the shapes)
     Ms_product = block_product(Ms)
     m = elastic.shape[1]
     if node_shapes is not None and node_shapes.shape != (3 * n_nodes, m):

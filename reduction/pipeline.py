@@ -21,7 +21,7 @@ from fe.mesh import Mesh
 from fe.progress import step
 from fe.solvers import free_modes
 from fe.solvers.linear import default_solver
-from fe.solvers.ordering import node_nested_dissection
+from fe.solvers.ordering import node_nested_dissection, permute_symmetric
 from fe.solvers.dense import tall_gram
 from fe.solvers.products import block_product
 from fe.solvers.eigen import STURM_GUARD, check_sturm_count, eigenvalues_below
@@ -446,16 +446,24 @@ def reduce_model(
             if extra is not None:
                 S, centrifugal_stress = np.ascontiguousarray(S[:, :, :-1]), S[:, :, -1].copy()
     with step("mass invariants", progress):
-        # the elastic vectors at the nodes, T V (3N, m), once for the invariants and K_sigma's projection
-        node_shapes = block_product(model.T) @ basis.vectors[:, basis.n_rigid:]
-        invariants = mass_invariants(scalar_mass, mesh.nodes, model.T, basis.vectors[:, basis.n_rigid:],
-                                     node_shapes=node_shapes)
+        # the elastic vectors at the nodes, T V (3N, m), once for the invariants and K_sigma's
+        # projection, with the nodes in q's order: the products of the node-pair matrices M_s and
+        # K_sigma's with these (N, 3m) blocks then read nearby rows (1.4-1.6 s against 2.5-2.8 s
+        # for M_s at 1.1 M DOF, 126 vectors, in the mesh's scattered order); the invariants are
+        # sums over the nodes, the same in any order
+        node_order = model.node_order(mesh.n_nodes)
+        dof_order = (3 * node_order[:, None] + np.arange(3)).ravel()
+        T_ordered = model.T[dof_order]
+        node_shapes = block_product(T_ordered) @ basis.vectors[:, basis.n_rigid:]
+        invariants = mass_invariants(permute_symmetric(scalar_mass, node_order), mesh.nodes[node_order], T_ordered,
+                                     basis.vectors[:, basis.n_rigid:], node_shapes=node_shapes)
+        del T_ordered
     if options.rotating:
         with step("spin terms (gyroscopic, softening, centrifugal, stiffening)", progress):
             rot = rotating_terms(mesh, materials, scalar_mass, model.T, basis.vectors[:, basis.n_rigid:],
                                  None, progress, displacement=u_centrifugal, shape_shape=invariants.shape_shape,
-                                 pattern=pattern, node_shapes=node_shapes)
-    del node_shapes
+                                 pattern=pattern, node_shapes=node_shapes, node_order=node_order)
+    del node_shapes, node_order, dof_order
     with step("display surface", progress):
         tri = boundary_triangles(mesh)
         surface_nodes, local = np.unique(tri, return_inverse=True)

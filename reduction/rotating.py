@@ -26,6 +26,7 @@ import scipy.sparse as sp
 from fe.assembly import Materials, NodePattern
 from fe.mesh import Mesh
 from fe.rotating import NodeScalarProduct, centrifugal_load, geometric_stiffness_scalar, skew
+from fe.solvers.ordering import permute_symmetric
 from fe.solvers.products import block_product
 from fe.stress import gauss_point_stresses
 
@@ -100,6 +101,7 @@ def rotating_terms(
     shape_shape: np.ndarray | None = None,
     pattern: NodePattern | None = None,
     node_shapes: np.ndarray | None = None,
+    node_order: np.ndarray | None = None,
 ) -> RotatingTerms:
     """Project the spin terms on the elastic vectors ``elastic`` (nq, m) of the coupled DOFs.
 
@@ -110,7 +112,8 @@ def rotating_terms(
     mesh (6.8 of 13.1 s at 196 k DOF, 380 vectors). ``pattern``: the mesh's node-pair pattern
     (:attr:`fe.assembly.FEModel.pattern`), if at hand, for K_sigma. ``node_shapes``: T elastic
     (3N, m), if at hand (the mass invariants' vectors): K_sigma is then projected on them, without
-    the products with T and T^T of every block."""
+    the products with T and T^T of every block; ``node_order`` (N,): the mesh node of each of their
+    node blocks, where they are not in the mesh's order."""
     T = sp.csr_matrix(T)
     if node_shapes is not None and node_shapes.shape != (T.shape[0], elastic.shape[1]):
         raise ValueError(f"node_shapes {node_shapes.shape} are not T elastic, ({T.shape[0]}, {elastic.shape[1]})")
@@ -125,7 +128,11 @@ def rotating_terms(
     u0_q = centrifugal_displacement(mesh, scalar_mass, T, relief) if displacement is None else displacement
     sigma0, _ = gauss_point_stresses(mesh, T @ u0_q, materials)
     # K_sigma = S (x) I3: products with its node-pair matrix S, never the expanded (3N, 3N) one
-    K_geo = NodeScalarProduct(geometric_stiffness_scalar(mesh, sigma0, pattern, progress))
+    scalar_geo = geometric_stiffness_scalar(mesh, sigma0, pattern, progress)
+    if node_shapes is not None and node_order is not None:
+        scalar_geo = permute_symmetric(scalar_geo, node_order)  # in the node order of node_shapes
+    K_geo = NodeScalarProduct(scalar_geo)
+    del scalar_geo
     if node_shapes is None:
         Ks = _project(T, T.T.tocsr(), K_geo, elastic)
     else:

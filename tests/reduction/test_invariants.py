@@ -128,6 +128,25 @@ def test_given_node_shapes_give_the_same_invariants_and_stiffening(cylinder_mode
     Ks_given = rotating_terms(*args, **kwargs, node_shapes=U).geometric_stiffness
     assert np.abs(Ks_plain).max() > 0
     assert np.allclose(Ks_given, Ks_plain, rtol=0, atol=1e-12 * np.abs(Ks_plain).max())
+    # in q's node order (the pipeline's, for the products' locality): the same invariants and K_sigma
+    from fe.solvers.ordering import permute_symmetric
+
+    order = model.node_order(mesh.n_nodes)
+    assert np.array_equal(np.sort(order), np.arange(mesh.n_nodes))
+    # the RBE2's slaves hold no DOF of q: they come last
+    slaves = interfaces[1].nodes
+    assert np.array_equal(np.sort(order[-slaves.size:]), np.sort(slaves))
+    dofs = (3 * order[:, None] + np.arange(3)).ravel()
+    ordered = mass_invariants(permute_symmetric(cylinder_model.scalar_mass, order), mesh.nodes[order],
+                              model.T[dofs], V, chunk=3, node_shapes=U[dofs])
+    for name in ("ct", "cr", "s", "inertia_first_order", "gr", "ge", "oe", "shape_shape"):
+        a, b = getattr(plain, name), getattr(ordered, name)
+        assert np.allclose(a, b, rtol=0, atol=1e-12 * np.abs(a).max()), name
+    Ks_ordered = rotating_terms(*args, **kwargs, node_shapes=U[dofs], node_order=order).geometric_stiffness
+    assert np.allclose(Ks_ordered, Ks_plain, rtol=0, atol=1e-12 * np.abs(Ks_plain).max())
+    # the order matters: the same shapes taken as if in the mesh's order give another K_sigma
+    Ks_unordered = rotating_terms(*args, **kwargs, node_shapes=U[dofs]).geometric_stiffness
+    assert not np.allclose(Ks_unordered, Ks_plain, rtol=0, atol=1e-6 * np.abs(Ks_plain).max())
     with pytest.raises(ValueError, match="node_shapes"):
         mass_invariants(cylinder_model.scalar_mass, mesh.nodes, model.T, V, node_shapes=U[:, :6])
     with pytest.raises(ValueError, match="node_shapes"):
