@@ -159,12 +159,10 @@ class CoupledProduct:
         self.dtype = np.dtype(dtype)
         self.shape = S.shape
         self._S = S
-        self._E = sp.csr_matrix(E, dtype=dtype)
-        self._B = sp.csr_matrix(B, dtype=dtype)
         # (D sparse or dense: an RBE2's A_dd couples thousands of slave DOFs, mostly not each other)
         self._D = sp.csr_matrix(D, dtype=dtype) if sp.issparse(D) else np.asarray(D, dtype=dtype)
-        self._Et_rows, self._Et = _nonzero_rows(self._E.T, dtype)
-        self._Bt_rows, self._Bt = _nonzero_rows(self._B.T, dtype)
+        self._Et_rows, self._Et = _nonzero_rows(sp.csr_matrix(E).T, dtype)
+        self._Bt_rows, self._Bt = _nonzero_rows(sp.csr_matrix(B).T, dtype)
         # E X and B X from the few rows of X they read (no pass over X, which S's product reads
         # in place where it is a strided block of whole columns)
         self._E_read, self._B_read = self._Et.T.tocsr(), self._Bt.T.tocsr()
@@ -174,14 +172,12 @@ class CoupledProduct:
         vector = X.ndim == 1
         X = X.reshape(X.shape[0], -1)
         Y = self._S @ X
-        # (e, b): the eliminated DOFs' motions
-        EX = (self._E_read @ X[self._Et_rows] if self._Et_rows.size
-              else np.zeros((self._E.shape[0], X.shape[1]), self.dtype))
-        if self._Et_rows.size:  # (only the rows the couplings reach are touched)
-            BX = self._B_read @ X[self._Bt_rows] if self._Bt_rows.size else np.zeros_like(EX)
+        if self._Et_rows.size:  # (an E without entries moves nothing; only the rows it reaches are touched)
+            EX = self._E_read @ X[self._Et_rows]  # (e, b): the eliminated DOFs' motions
+            BX = self._B_read @ X[self._Bt_rows] if self._Bt_rows.size else 0.0
             Y[self._Et_rows] += self._Et @ (BX + self._D @ EX)
-        if self._Bt_rows.size:
-            Y[self._Bt_rows] += self._Bt @ EX
+            if self._Bt_rows.size:
+                Y[self._Bt_rows] += self._Bt @ EX
         return Y[:, 0] if vector else Y
 
 
