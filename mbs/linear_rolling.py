@@ -261,13 +261,14 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
         solved_stiffness=_stiffness_parts(solved_stiffness),
         unbalance=unbalance, unbalance_solved=np.ascontiguousarray(to_step(S_inv @ unbalance.T).T),
         piece_vectors=vectors, piece_shapes=np.ascontiguousarray(elastic_pieces @ transform),
-        piece_solved=np.ascontiguousarray(to_step(solved_pieces).T), piece_gram=np.ascontiguousarray(vectors.T @ solved_pieces),
+        piece_solved=np.ascontiguousarray(to_step(solved_pieces).T),
         ring_theta=ring_theta,
         ring_geometry=np.array([[c.ring.y - reference[1], c.ring.radius, len(c.ring.theta)] for c in contacts], float),
         rail_index=np.array([-1 if c.rail_index is None else c.rail_index for c in contacts], dtype=np.int64),
         journal_points=np.array([np.asarray(s.x, float) - reference for s in springs]).reshape(-1, 3),
         reference=reference,
-        contact=np.array([[c.c_h, float(c.defect is not None), float(c.irregularity is not None)] for c in contacts]),
+        contact=np.array([[c.c_h, float(c.defect is not None), float(c.irregularity is not None), np.cbrt(c.c_h)]
+                          for c in contacts]),
         defect_v=defect_v, defect_d=defect_d, irr_v=irr_v, irr_d=irr_d, irr_grid=irr_grid,
         creep=creep, creep_on=creep_on, speed=max(scenario.speed, 1e-300),
         journal=np.array([[s.stiffness, s.damping, s.x if s.anchor is None else s.anchor, s.preload] for s in springs],
@@ -275,6 +276,7 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
         journal_axial_rows=axial_rows, journal_axial=axial,
         anchor_velocity=np.asarray(springs[0].anchor_velocity if springs else (0.0, 0.0, 0.0), float),
     )
+    data["segment_ids"], data["segment_gram"] = _segment_tables(vectors, solved_pieces, omega, nz, data)
     return LinearRolling(M, C, K, f, omega, psi0, m, data)
 
 
@@ -340,6 +342,29 @@ def _stiffness_parts(W: np.ndarray) -> tuple:
     rest = scipy.sparse.csr_matrix(W)
     return (band, dense_rows.astype(np.int64), row_values, dense_columns.astype(np.int64), column_values,
             rest.indptr.astype(np.int64), rest.indices.astype(np.int64), rest.data.astype(float))
+
+
+def _segment_tables(vectors: np.ndarray, solved_pieces: np.ndarray, omega: float, nz: int,
+                    d: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The active pieces and their Gram block in every stretch of contact angle where no contact
+    passes a ring node: ids (s, a) and G_aᵀ (s, a, a), G_a = E_aᵀ S⁻¹ E_a, in ascending angle.
+
+    The contacts sit at one angle θ (under the axle), so the union of the rings' node angles cuts
+    the turn into s ≤ Σ ring nodes stretches, each with its own active pieces. The step takes its
+    stretch's block whole (a contiguous read) when its contacts pass a node, every few steps,
+    instead of gathering a² entries scattered through the Gram table of every piece (1 454² entries,
+    17 MB here): that gather missed the caches on nearly every entry."""
+    ring_theta, ring_geometry = d["ring_theta"], d["ring_geometry"]
+    nodes = np.unique(np.concatenate([ring_theta[i, :int(ring_geometry[i, 2])] for i in range(ring_theta.shape[0])]))
+    ends = np.append(nodes[1:], nodes[0] + 2 * np.pi)
+    middles = 0.5 * (nodes + ends)
+    ids = np.stack([piece_rows(np.pi - theta, omega, nz, ring_theta, ring_geometry, d["rail_index"],
+                               d["journal_points"])[0] for theta in middles])
+    # G_a[p, q] = E_pᵀ S⁻¹ E_q, stored transposed as the kernel reads it (rows of Gᵀ)
+    gram = np.empty((ids.shape[0], ids.shape[1], ids.shape[1]))
+    for i, active in enumerate(ids):
+        gram[i] = (vectors[:, active].T @ solved_pieces[:, active]).T
+    return ids, gram
 
 
 def _padded_rows(A: np.ndarray, line: int = 64) -> np.ndarray:
@@ -508,11 +533,14 @@ def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, ch
         records, its, status = advance(
             steps, every, done, h, coefficients, x, v, vdot, accel, g, lin.omega,
             lin.psi0, m, d["solved_force"], damping, d["solved_stiffness"], d["unbalance_solved"],
-            d["piece_shapes"], d["piece_solved"], d["piece_gram"], d["ring_theta"], d["ring_geometry"], d["rail_index"],
+            d["piece_shapes"], d["piece_solved"], d["segment_ids"], d["segment_gram"], d["ring_theta"], d["ring_geometry"], d["rail_index"],
             d["journal_points"], d["contact"], d["defect_v"], d["defect_d"],
             d["irr_v"], d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"],
             d["anchor_velocity"], 1e-8, 25, out_t, out_x, out_v, out_c, out_j, peak)
         iterations += its
+        if status < 0:
+            raise SolverError(f"t = {(done - status) * h:.6g} s: the contacts' ring nodes are in no stretch of the "
+                              "linear model's tables (linear model)")
         if status:
             raise SolverError(f"t = {(done + status) * h:.6g} s: Newton did not converge in 25 iterations at step {h:.3g} s "
                               "(linear model)")

@@ -77,7 +77,7 @@ def creep_forces(load, xi, creep):
 
 
 @njit(cache=True)
-def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN, derivatives=True):
+def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN, derivatives=True, cube_root=0.0):
     """Kalker's linear theory saturated after Shen, Hedrick and Elkins at the load N and the
     creepages ξ, written into T (3,), dT/dξ (3, 3) and dT/dN (3,); creep = (G a₁b₁, C₁₁, C₂₂, C₂₃,
     C₃₃, μ, G) with G the shear modulus and a₁b₁ the semi-axes' product at 1 N (a b grows as N^(2/3)).
@@ -91,7 +91,9 @@ def creep_forces_into(load, xi0, xi1, xi2, creep, T, dT, dN, derivatives=True):
         dT[:] = 0.0
         dN[:] = 0.0
         return
-    root = np.cbrt(load)  # N^(2/3) as a cube root squared rather than a general power
+    # N^(2/3) as a cube root squared rather than a general power; the contact laws pass the cube
+    # root they have (C_H^(1/3) δ^(1/2) of the Hertz law: cbrt took a fifth of the laws' time)
+    root = cube_root if cube_root > 0.0 else np.cbrt(load)
     per_load = 1.0 / load  # (the reciprocals once: the law runs twice a step per wheel)
     shear_ab = creep[0] * root * root  # G a b
     area = shear_ab / creep[6]  # a b
@@ -418,7 +420,7 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
     readings per wheel (N, δ, θ_c, x, ξx, ξy, φ, Fx, Fy, Mz), written into the given arrays
     (T, dT, dTdN: the creep law's scratch). These are the only non-linear laws.
 
-    contact (wheels, 3): C_H, has-defect flag, has-irregularity flag; irr_grid (wheels, 2): start,
+    contact (wheels, 4): C_H, has-defect flag, has-irregularity flag, C_H^(1/3); irr_grid (wheels, 2): start,
     spacing; creep (wheels, 7) see :func:`creep_forces_into`. Without ``derivatives`` (a chord
     iteration, which keeps its matrix) Φ_u and Φ_w are left as they are."""
     nc = contact.shape[0]
@@ -431,9 +433,9 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
                 Gw[i, j] = 0.0
     readings[:] = 0.0
     per_speed = 1.0 / speed
+    theta = _wrap(np.pi - psi_nominal - u[rp])  # the contacts sit under the axle: one angle for all
     for ci in range(nc):
         rn, rx, ry, rs = 4 * ci, 4 * ci + 1, 4 * ci + 2, 4 * ci + 3
-        theta = _wrap(np.pi - psi_nominal - u[rp])
         dr, dr_dtheta = 0.0, 0.0
         if contact[ci, 1] > 0:
             dr, dr_dtheta = hermite(defect_v[ci], defect_d[ci], -np.pi, 2 * np.pi / defect_v.shape[1], theta, True)
@@ -441,11 +443,12 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
         if contact[ci, 2] > 0:
             eta, deta = hermite(irr_v[ci], irr_d[ci], irr_grid[ci, 0], irr_grid[ci, 1], u[rx], False)
         delta = eta + dr - u[rn]
-        N, stiff = 0.0, 0.0
+        N, stiff, third = 0.0, 0.0, 0.0
         if delta > 0.0:
             root = np.sqrt(delta)
             N = contact[ci, 0] * delta * root
             stiff = 1.5 * contact[ci, 0] * root
+            third = contact[ci, 3] * root  # N^(1/3)
         # dN/du over the three rows it reads: the normal row (n), the longitudinal (x,
         # irregularity) and φ_y (p, defect); written out, as the loops over tuples of rows cost
         # 20 ns a wheel in dynamic tuple and index arithmetic
@@ -459,7 +462,7 @@ def contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, i
         readings[ci, 3] = u[rx]
         if creep_on and N > 0.0:  # as the full model: no creepages where the wheel is off the rail
             xi0, xi1, xi2 = w[rx] * per_speed, w[ry] * per_speed, w[rs] * per_speed
-            creep_forces_into(N, xi0, xi1, xi2, creep[ci], T, dT, dTdN, derivatives)
+            creep_forces_into(N, xi0, xi1, xi2, creep[ci], T, dT, dTdN, derivatives, third)
             for a in range(3):
                 g[rx + a] += T[a]  # the longitudinal, lateral and spin rows follow each other
                 readings[ci, 7 + a] = T[a]
@@ -696,18 +699,29 @@ def _add_point_forces(A, C, g, ids, piece_solved, weights):
 
 
 @njit(cache=True)
+def _same_ids(ids, other):
+    """True where two lists of piece ids (a,) agree."""
+    for p in range(ids.size):
+        if ids[p] != other[p]:
+            return False
+    return True
+
+
+@njit(cache=True)
 def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, accel, g, omega, psi0, m,
-            solved_force, solved_damping, solved_stiffness, unbalance_solved, piece_shapes, piece_solved, piece_gram,
-            ring_theta, ring_geometry, rail_index, journal_points, contact, defect_v, defect_d, irr_v, irr_d,
+            solved_force, solved_damping, solved_stiffness, unbalance_solved, piece_shapes, piece_solved, segment_ids,
+            segment_gram,            ring_theta, ring_geometry, rail_index, journal_points, contact, defect_v, defect_d, irr_v, irr_d,
             irr_grid, creep, creep_on, speed, journal, anchor_velocity, rtol, max_iter,
             out_t, out_x, out_v, out_contact, out_journal, peak):
     """Advance ``n_steps`` steps of h (s) from t = first_step h, in place on x, v, v̇, a and g; record
     every ``record_every``-th step into the out arrays (from row 0). ``solved_damping`` (n, c) and
     ``solved_stiffness`` are S⁻¹C and S⁻¹K as :func:`_free_response` takes them, ``piece_solved``
-    (pieces, n) holds S⁻¹ E_p and
-    ``piece_gram`` (pieces, pieces) E_pᵀ S⁻¹ E_q for every piece, so a step gathers what its active
-    pieces need instead of forming S⁻¹ Lᵀ. Returns (records, Newton iterations, status): status 0,
-    or the step (1-based) whose Newton iteration failed.
+    (pieces, n) holds S⁻¹ E_p, and ``segment_ids`` (s, a) and ``segment_gram`` (s, a, a) the active
+    pieces and their Gram block G_aᵀ (G_a = E_aᵀ S⁻¹ E_a) in each stretch of contact angle between
+    ring nodes, ascending (:func:`mbs.linear_rolling._segment_tables`), so a step takes its
+    stretch's block instead of forming S⁻¹ Lᵀ. Returns (records, Newton iterations, status): status 0,
+    the step (1-based) whose Newton iteration failed, or minus the step whose active pieces are in
+    no stretch of ``segment_ids`` (tables made for other rings).
 
     Per step: the free response A₀, the rows and Z, then the linear rows (the journals')
     condensed onto the contacts' (their forces g_L = e + F g_N are exact for any contact forces
@@ -734,7 +748,8 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     eX, eV, weights = np.zeros(a), np.zeros(a), np.zeros(a)
     free_x, free_v = np.empty(n), np.empty(n)
     H, HT, Zu, Zw = np.zeros((a, k)), np.zeros((k, a)), np.zeros((k, k)), np.zeros((k, k))
-    GT, gathered = np.zeros((a, a)), np.full(a, -1, dtype=np.int64)  # G_a transposed
+    segment = -1  # the stretch of contact angle the step is in (none yet)
+    n_segments = segment_ids.shape[0]
     g_back, history = np.zeros((2, kn)), 0  # the contacts' forces of the last two steps
     u0, wv0 = np.zeros(k), np.zeros(k)
     b_l, bu_l, bw_l = np.zeros(kl), np.zeros(kl), np.zeros(kl)
@@ -765,16 +780,24 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
         fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, w_const,
                         thetas, levers)
         piece_dots(ids, free_x, free_v, m, nz, piece_shapes, eX, eV)
-        # G_a = E_aᵀ S⁻¹ E_a gathered (transposed) from the table only when the active pieces change
-        # (a contact passing a ring node: every few steps), then H = G_a Cᵀ, Z = C H and Z̃ = C̃ H
-        changed = False
-        for p in range(a):
-            changed = changed or ids[p] != gathered[p]
-        if changed:
-            for p in range(a):
-                gathered[p] = ids[p]
-                for q in range(a):
-                    GT[q, p] = piece_gram[ids[p], ids[q]]
+        # G_a = E_aᵀ S⁻¹ E_a (transposed) is its stretch's block: the step moves to a neighbouring
+        # stretch when a contact passes a ring node (every few steps), and searches them all on
+        # its first step or after a jump
+        if segment < 0 or not _same_ids(ids, segment_ids[segment]):
+            found = -1
+            for offset in (1, n_segments - 1):
+                if segment >= 0 and _same_ids(ids, segment_ids[(segment + offset) % n_segments]):
+                    found = (segment + offset) % n_segments
+                    break
+            if found < 0:
+                for candidate in range(n_segments):
+                    if _same_ids(ids, segment_ids[candidate]):
+                        found = candidate
+                        break
+            if found < 0:
+                return records, iterations, -step  # pieces of no stretch: a table that does not match the rows
+            segment = found
+        GT = segment_gram[segment]
         _gram_times_rows(GT, C, HT, H)
         _rows_times(C, Ct, H, eX, eV, w_const, cx, cv, Zu, Zw, u0, wv0)
         # u = u₀ + Zu g, w = w₀ + Zw g. The linear rows' forces g_L = b + β_u u_L + β_w w_L solve

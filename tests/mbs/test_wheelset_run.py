@@ -624,3 +624,44 @@ def test_linear_model_takes_rings_of_different_node_counts(body, tmp_path):
           f"{gaps['uneven']:.2e} of its largest, {gaps['equal']:.2e} with equal rings")
     assert gaps["uneven"] <= 1.1 * gaps["equal"] + 1e-5
     assert gaps["uneven"] <= 5e-3
+
+
+def test_linear_model_stretch_tables_hold_every_angles_pieces(body, tmp_path):
+    """The linear model's tables of the stretches between ring nodes (uneven rings, so the two
+    rings' nodes cut the turn apart): at any contact angle, the rows' active pieces are one
+    stretch's, in order, and its block is E_aᵀ S⁻¹ E_a of those pieces (transposed), formed here
+    from the model's own S; the stretches come in ascending angle, each once."""
+    from mbs import linear_rolling
+    from mbs.integrator import GeneralizedAlpha
+    from mbs.rolling_kernels import piece_rows
+
+    ring = body.rings[1]
+    thinned = dataclasses.replace(ring, theta=ring.theta[::2], coordinates=ring.coordinates[::2],
+                                  shapes=ring.shapes[::2])
+    uneven = dataclasses.replace(body, rings=(body.rings[0], thinned))
+    sc = dataclasses.replace(scenario(tmp_path, speed=300.0, duration=1e-4), model="linear")
+    wm, state = steady_rolling(build_model(uneven, sc), sc.speed)
+    lin = linear_rolling.linearise(wm, state, sc)
+    d = lin.data
+    ids, gram = d["segment_ids"], d["segment_gram"]
+    nz = lin.mass.shape[0] - 6 - lin.m
+    counts = [int(c) for c in d["ring_geometry"][:, 2]]
+    assert len(ids) == len(np.unique(np.concatenate([d["ring_theta"][i, :c] for i, c in enumerate(counts)])))
+    assert len({tuple(row) for row in ids}) == len(ids)
+    am, af, beta, gamma = GeneralizedAlpha(rho_inf=sc.rho_inf).coefficients
+    h = sc.step
+    S = lin.mass + h * gamma * lin.damping + h * h * beta * (1 - af) / (1 - am) * lin.stiffness
+    vectors = d["piece_vectors"]
+    found = []
+    for theta in np.sort(np.random.default_rng(3).uniform(-np.pi, np.pi, 40)):
+        active = piece_rows(np.pi - theta, lin.omega, nz, d["ring_theta"], d["ring_geometry"], d["rail_index"],
+                            d["journal_points"])[0]
+        match = [i for i, row in enumerate(ids) if np.array_equal(row, active)]
+        assert len(match) == 1
+        found.append(match[0])
+        E = vectors[:, active]
+        expected = (E.T @ np.linalg.solve(S, E)).T
+        assert np.allclose(gram[match[0]], expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+        # (G_a is not symmetric: S holds the Coriolis terms; the kernel reads it transposed)
+        assert not np.allclose(gram[match[0]], expected.T, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+    assert np.all(np.diff(found) >= 0)  # ascending angle, ascending stretch
