@@ -7,8 +7,8 @@ The body: the `standard` preset reduced with 60 free-free modes, RBE3 journals a
 to n = 4 (cached in bench/cache/). The scenario: 300 km/h, 140 kN axle load, a 50 mm flat on the
 right wheel, the co-running track; run by the full floating frame and by the model linearised
 about steady rolling (``run.model = "linear"``, timed over one whole simulated second, the
-target's own measure, after a short run that compiles it). Each contender runs in its own
-process with one BLAS thread.
+target's own measure, after a short run that compiles it, three times through the script, the
+median reported). Each contender runs in its own process with one BLAS thread.
 Writes bench/results/mbs.json.
 """
 
@@ -25,6 +25,9 @@ STEPS = 2000
 #: the linear model (run.model = "linear") runs one simulated second, as the target is put (runs of
 #: 0.2 s took 7.9-11.7 µs a step, one after the other on 2026-12-24)
 LINEAR_STEPS = 100_000
+#: ... in three processes, at the start, the middle and the end of the script, so that one spell
+#: of this shared machine's slowdowns does not make the figure; the median run is the result
+LINEAR_RUNS = 3
 STEP = 1e-5
 
 SCENARIO = """
@@ -160,12 +163,24 @@ def main() -> None:
                        check=True)
     linear_scenario = CACHE / "mbs_flat_300_linear.toml"
     linear_scenario.write_text(SCENARIO.format(duration=LINEAR_STEPS * STEP, step=STEP))
-    results = {
-        "wheelflex_flat_300_kmh": run_child(OURS.format(body=str(body), scenario=str(scenario))),
-        "wheelflex_linear_flat_300_kmh": run_child(OURS_LINEAR.format(body=str(body), scenario=str(linear_scenario))),
-        "wheelflex_free_spin": run_child(OURS_FREE.format(body=str(body), steps=STEPS, step=STEP)),
-        "exudyn_free_spin": run_child(EXUDYN.format(export=str(export), steps=STEPS, step=STEP)),
-    }
+    linear_runs = []
+
+    def linear_run():
+        linear_runs.append(run_child(OURS_LINEAR.format(body=str(body), scenario=str(linear_scenario))))
+
+    linear_run()
+    results = {"wheelflex_flat_300_kmh": run_child(OURS.format(body=str(body), scenario=str(scenario)))}
+    for _ in range(LINEAR_RUNS - 2):
+        linear_run()
+    results["wheelflex_free_spin"] = run_child(OURS_FREE.format(body=str(body), steps=STEPS, step=STEP))
+    results["exudyn_free_spin"] = run_child(EXUDYN.format(export=str(export), steps=STEPS, step=STEP))
+    if LINEAR_RUNS > 1:
+        linear_run()
+    timed = [r for r in linear_runs if "step_us" in r]
+    linear = dict(sorted(timed, key=lambda r: r["step_us"])[len(timed) // 2]) if timed else linear_runs[0]
+    linear["real_time_factors"] = [r.get("real_time_factor") for r in linear_runs]
+    linear["step_us_runs"] = [r.get("step_us") for r in linear_runs]
+    results["wheelflex_linear_flat_300_kmh"] = linear
     ours, exu_ = results["wheelflex_free_spin"], results["exudyn_free_spin"]
     if "step_us" in ours and "step_us" in exu_:
         results["free_spin_step_ratio_exudyn_over_wheelflex"] = exu_["step_us"] / ours["step_us"]

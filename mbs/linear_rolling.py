@@ -53,7 +53,7 @@ from .contact import CoRunningTrack, WheelRailContact
 from .floating_frame import State
 from .integrator import GeneralizedAlpha
 from .model import BodyTorque, Gravity, PointSpringDamper
-from .rolling_kernels import ROWS_PER_CONTACT, ROWS_PER_JOURNAL, advance, piece_rows, point_laws
+from .rolling_kernels import ROWS_PER_CONTACT, ROWS_PER_JOURNAL, _wrap, advance, piece_rows, point_laws, ring_weights
 from .scenario import Scenario
 
 #: samples of a wheel's radius deviation over one revolution (cubic Hermite in between)
@@ -276,7 +276,7 @@ def linearise(wm, state: State, scenario: Scenario) -> LinearRolling:
         journal_axial_rows=axial_rows, journal_axial=axial,
         anchor_velocity=np.asarray(springs[0].anchor_velocity if springs else (0.0, 0.0, 0.0), float),
     )
-    data["segment_ids"], data["segment_gram"] = _segment_tables(vectors, solved_pieces, omega, nz, data)
+    data.update(_segment_tables(vectors, solved_pieces, omega, nz, data))
     return LinearRolling(M, C, K, f, omega, psi0, m, data)
 
 
@@ -345,26 +345,52 @@ def _stiffness_parts(W: np.ndarray) -> tuple:
 
 
 def _segment_tables(vectors: np.ndarray, solved_pieces: np.ndarray, omega: float, nz: int,
-                    d: dict) -> tuple[np.ndarray, np.ndarray]:
-    """The active pieces and their Gram block in every stretch of contact angle where no contact
-    passes a ring node: ids (s, a) and G_aᵀ (s, a, a), G_a = E_aᵀ S⁻¹ E_a, in ascending angle.
+                    d: dict) -> dict[str, np.ndarray]:
+    """The active pieces and the parts of H = G_a Cᵀ in every stretch of contact angle where no
+    contact passes a ring node, in ascending angle: ``segment_ids`` (s, a), ``segment_rows``
+    (s, 6, a k), ``segment_start`` and ``segment_width`` (s,) rad.
 
     The contacts sit at one angle θ (under the axle), so the union of the rings' node angles cuts
-    the turn into s ≤ Σ ring nodes stretches, each with its own active pieces. The step takes its
-    stretch's block whole (a contiguous read) when its contacts pass a node, every few steps,
-    instead of gathering a² entries scattered through the Gram table of every piece (1 454² entries,
-    17 MB here): that gather missed the caches on nearly every entry."""
+    the turn into s ≤ Σ ring nodes stretches, each with its own active pieces and Gram block
+    G_a = E_aᵀ S⁻¹ E_a. Within a stretch the rows C are linear in cos ψ, sin ψ and the ring
+    weights, which are linear in the position τ = (θ − start)/width: C = Σ_f m_f C_f with
+    m = (1, c, s, τ, c τ, s τ), so H = Σ_f m_f (G_a C_fᵀ), a contiguous sum over the stretch's
+    table each step. That replaced gathering a² entries of G_a scattered through the Gram
+    table of every piece (1 454² entries, 17 MB here; nearly every entry a cache miss) and the
+    sums over the rows of G_a that each row of C picks. The parts come from the rows at
+    ψ = 0, π/2, π with the ring weights pinned at both ends of the stretch."""
     ring_theta, ring_geometry = d["ring_theta"], d["ring_geometry"]
-    nodes = np.unique(np.concatenate([ring_theta[i, :int(ring_geometry[i, 2])] for i in range(ring_theta.shape[0])]))
+    counts = ring_geometry[:, 2].astype(int)
+    nodes = np.unique(np.concatenate([ring_theta[i, :counts[i]] for i in range(ring_theta.shape[0])]))
     ends = np.append(nodes[1:], nodes[0] + 2 * np.pi)
-    middles = 0.5 * (nodes + ends)
-    ids = np.stack([piece_rows(np.pi - theta, omega, nz, ring_theta, ring_geometry, d["rail_index"],
-                               d["journal_points"])[0] for theta in middles])
-    # G_a[p, q] = E_pᵀ S⁻¹ E_q, stored transposed as the kernel reads it (rows of Gᵀ)
-    gram = np.empty((ids.shape[0], ids.shape[1], ids.shape[1]))
-    for i, active in enumerate(ids):
-        gram[i] = (vectors[:, active].T @ solved_pieces[:, active]).T
-    return ids, gram
+    widths = ends - nodes
+    rows_at = lambda psi, pinned=None: piece_rows(psi, omega, nz, ring_theta, ring_geometry, d["rail_index"],  # noqa: E731
+                                                  d["journal_points"], pinned)
+    all_ids, tables = [], []
+    for start, width in zip(nodes, widths):
+        middle = start + 0.5 * width
+        ids = rows_at(np.pi - middle)[0]
+        # each wheel's two ring nodes in this stretch and its weight of the second as a line in τ
+        pinned_ends = np.zeros((2, ring_theta.shape[0], 4))
+        for ci in range(ring_theta.shape[0]):
+            a, b, _, wb = ring_weights(ring_theta[ci, :counts[ci]], _wrap(middle))
+            span = (ring_theta[ci, b] - ring_theta[ci, a]) % (2 * np.pi)
+            for end, tau in enumerate((0.0, 1.0)):
+                weight = wb + (tau - 0.5) * width / span
+                pinned_ends[end, ci] = a, b, 1.0 - weight, weight
+        parts = []
+        for pinned in pinned_ends:
+            at = {psi: rows_at(psi, pinned)[1] for psi in (0.0, 0.5 * np.pi, np.pi)}
+            constant = 0.5 * (at[0.0] + at[np.pi])
+            parts.append((constant, 0.5 * (at[0.0] - at[np.pi]), at[0.5 * np.pi] - constant))
+        (c0, c1, c2), (e0, e1, e2) = parts
+        C_parts = np.stack([c0, c1, c2, e0 - c0, e1 - c1, e2 - c2])  # (6, k, a) for m above
+        E = vectors[:, ids]
+        gram = E.T @ solved_pieces[:, ids]  # G_a (a, a)
+        tables.append(np.einsum("pq,fkq->fpk", gram, C_parts).reshape(6, -1))
+        all_ids.append(ids)
+    return dict(segment_ids=np.stack(all_ids), segment_rows=np.ascontiguousarray(np.stack(tables)),
+                segment_start=nodes, segment_width=widths)
 
 
 def _padded_rows(A: np.ndarray, line: int = 64) -> np.ndarray:
@@ -533,7 +559,8 @@ def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, ch
         records, its, status = advance(
             steps, every, done, h, coefficients, x, v, vdot, accel, g, lin.omega,
             lin.psi0, m, d["solved_force"], damping, d["solved_stiffness"], d["unbalance_solved"],
-            d["piece_shapes"], d["piece_solved"], d["segment_ids"], d["segment_gram"], d["ring_theta"], d["ring_geometry"], d["rail_index"],
+            d["piece_shapes"], d["piece_solved"], d["segment_ids"], d["segment_rows"], d["segment_start"], d["segment_width"],
+            d["ring_theta"], d["ring_geometry"], d["rail_index"],
             d["journal_points"], d["contact"], d["defect_v"], d["defect_d"],
             d["irr_v"], d["irr_d"], d["irr_grid"], d["creep"], d["creep_on"], d["speed"], d["journal"],
             d["anchor_velocity"], 1e-8, 25, out_t, out_x, out_v, out_c, out_j, peak)

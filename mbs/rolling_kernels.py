@@ -175,22 +175,26 @@ def piece_counts(nc, nj):
 
 
 @njit(cache=True)
-def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points):
+def piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, pinned=None):
     """(ids (a,), C (k, a), C̃ (k, a), w₀ (k,), θ_c (wheels,), levers (journals, 3)):
-    :func:`fill_piece_rows` into new arrays."""
+    :func:`fill_piece_rows` into new arrays, with the ring nodes and weights ``pinned`` (wheels,
+    4) where given."""
+    if pinned is None:
+        pinned = np.full((ring_theta.shape[0], 4), -1.0)
     nc = ring_theta.shape[0]
     nj = journal_points.shape[0]
     k, a = piece_counts(nc, nj)
     ids = np.zeros(a, dtype=np.int64)
     C, Ct = np.zeros((k, a)), np.zeros((k, a))
     w0, thetas, levers = np.zeros(k), np.zeros(nc), np.zeros((nj, 3))
-    fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, w0, thetas, levers)
+    fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, w0, thetas, levers,
+                    pinned)
     return ids, C, Ct, w0, thetas, levers
 
 
 @njit(cache=True)
 def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, w0, thetas,
-                    levers):
+                    levers, pinned):
     """The rows at spin angle ψ as combinations of pieces, written into ids (a,), C (k, a),
     C̃ (k, a), w₀ (k,), the contact angles θ_c (wheels,) and the journals' inertial levers X
     (journals, 3): L = C Eᵀ (what the laws read, and the directions the forces act along) and
@@ -201,7 +205,10 @@ def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journ
     Slots: 0-5 the unit vectors of r and φ, then one per wheel for its rail coordinate, then per
     wheel the body components x, y, z of the two ring nodes around θ_c, then per journal the body
     components x and z of its shape. The levers (ring_geometry's y, journal_points) are from the reference point
-    of r, and φ's roll and yaw are of the turning frame (see the end)."""
+    of r, and φ's roll and yaw are of the turning frame (see the end). A wheel whose row of ``pinned``
+    (wheels, 4) starts at 0 or above takes its two ring nodes and their weights from it (node a,
+    node b, w_a, w_b) instead of from θ_c: the rows are linear in cos ψ, sin ψ and the weights,
+    which :func:`mbs.linear_rolling._segment_tables` takes apart."""
     nc = ring_theta.shape[0]
     r = ring_theta.shape[1]
     nj = journal_points.shape[0]
@@ -218,7 +225,10 @@ def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journ
         theta = _wrap(np.pi - psi)
         thetas[ci] = theta
         # rings may differ in node count: ring_theta is padded, ring_geometry's third column says how many
-        na, nb, wa, wb = ring_weights(ring_theta[ci, :int(ring_geometry[ci, 2])], theta)
+        if pinned[ci, 0] >= 0:
+            na, nb, wa, wb = int(pinned[ci, 0]), int(pinned[ci, 1]), pinned[ci, 2], pinned[ci, 3]
+        else:
+            na, nb, wa, wb = ring_weights(ring_theta[ci, :int(ring_geometry[ci, 2])], theta)
         y, R = ring_geometry[ci, 0], ring_geometry[ci, 1]
         rn, rx, ry, rs = 4 * ci, 4 * ci + 1, 4 * ci + 2, 4 * ci + 3
         rail_slot = 6 + ci
@@ -288,22 +298,18 @@ def fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journ
 
 
 @njit(cache=True, fastmath=True)
-def _gram_times_rows(GT, C, HT, H):
-    """H = G Cᵀ (a, k) from Gᵀ (a, a) and C (k, a), through Hᵀ (k, a): each row of Hᵀ
-    is a sum of the few rows of Gᵀ that its row of C picks, read and written contiguously
-    (summing down the columns of G into the columns of H strode through both)."""
-    k, a = C.shape
-    for col in range(k):
-        for p in range(a):
-            HT[col, p] = 0.0
-        for q in range(a):
-            cq = C[col, q]
-            if cq != 0.0:
-                for p in range(a):
-                    HT[col, p] += cq * GT[q, p]
-    for p in range(a):
-        for col in range(k):
-            H[p, col] = HT[col, p]
+def _rows_gram(table, m, H):
+    """H = G_a Cᵀ (a, k) of the step's rows, from its stretch's table (6, a k) of G_a C_fᵀ over
+    the six parts C_f of the rows (C = Σ_f m_f C_f, m = (1, c, s, τ, c τ, s τ): cos ψ, sin ψ and
+    the position τ in the stretch, on which the ring weights depend linearly): one contiguous pass
+    over 15 kB instead of summing the rows of G_a that each row of C picks (about 1 000 cycles
+    less in the step)."""
+    size = H.size
+    out = H.reshape(size)
+    t0, t1, t2, t3, t4, t5 = table[0], table[1], table[2], table[3], table[4], table[5]
+    m0, m1, m2, m3, m4, m5 = m[0], m[1], m[2], m[3], m[4], m[5]
+    for e in range(size):
+        out[e] = m0 * t0[e] + m1 * t1[e] + m2 * t2[e] + m3 * t3[e] + m4 * t4[e] + m5 * t5[e]
 
 
 @njit(cache=True, fastmath=True)
@@ -710,16 +716,17 @@ def _same_ids(ids, other):
 @njit(cache=True)
 def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, accel, g, omega, psi0, m,
             solved_force, solved_damping, solved_stiffness, unbalance_solved, piece_shapes, piece_solved, segment_ids,
-            segment_gram,            ring_theta, ring_geometry, rail_index, journal_points, contact, defect_v, defect_d, irr_v, irr_d,
+            segment_rows, segment_start, segment_width, ring_theta, ring_geometry, rail_index, journal_points, contact, defect_v, defect_d, irr_v, irr_d,
             irr_grid, creep, creep_on, speed, journal, anchor_velocity, rtol, max_iter,
             out_t, out_x, out_v, out_contact, out_journal, peak):
     """Advance ``n_steps`` steps of h (s) from t = first_step h, in place on x, v, v̇, a and g; record
     every ``record_every``-th step into the out arrays (from row 0). ``solved_damping`` (n, c) and
     ``solved_stiffness`` are S⁻¹C and S⁻¹K as :func:`_free_response` takes them, ``piece_solved``
-    (pieces, n) holds S⁻¹ E_p, and ``segment_ids`` (s, a) and ``segment_gram`` (s, a, a) the active
-    pieces and their Gram block G_aᵀ (G_a = E_aᵀ S⁻¹ E_a) in each stretch of contact angle between
-    ring nodes, ascending (:func:`mbs.linear_rolling._segment_tables`), so a step takes its
-    stretch's block instead of forming S⁻¹ Lᵀ. Returns (records, Newton iterations, status): status 0,
+    (pieces, n) holds S⁻¹ E_p; ``segment_ids`` (s, a), ``segment_rows`` (s, 6, a k),
+    ``segment_start`` and ``segment_width`` (s,) the active pieces, the tables of G_a C_fᵀ (G_a =
+    E_aᵀ S⁻¹ E_a) and the angles of each stretch of contact angle between ring nodes, ascending
+    (:func:`mbs.linear_rolling._segment_tables`), so a step takes H = G_a Cᵀ from its stretch's
+    table instead of forming S⁻¹ Lᵀ. Returns (records, Newton iterations, status): status 0,
     the step (1-based) whose Newton iteration failed, or minus the step whose active pieces are in
     no stretch of ``segment_ids`` (tables made for other rings).
 
@@ -747,7 +754,8 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
     w_const, thetas, levers = np.zeros(k), np.zeros(nc), np.zeros((nj, 3))
     eX, eV, weights = np.zeros(a), np.zeros(a), np.zeros(a)
     free_x, free_v = np.empty(n), np.empty(n)
-    H, HT, Zu, Zw = np.zeros((a, k)), np.zeros((k, a)), np.zeros((k, k)), np.zeros((k, k))
+    H, Zu, Zw, parts = np.zeros((a, k)), np.zeros((k, k)), np.zeros((k, k)), np.zeros(6)
+    unpinned = np.full((nc, 4), -1.0)
     segment = -1  # the stretch of contact angle the step is in (none yet)
     n_segments = segment_ids.shape[0]
     g_back, history = np.zeros((2, kn)), 0  # the contacts' forces of the last two steps
@@ -778,9 +786,9 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             free_x[j] = predicted[n + j] + cx * A0[j]
             free_v[j] = predicted[j] + cv * A0[j]
         fill_piece_rows(psi, omega, nz, ring_theta, ring_geometry, rail_index, journal_points, ids, C, Ct, w_const,
-                        thetas, levers)
+                        thetas, levers, unpinned)
         piece_dots(ids, free_x, free_v, m, nz, piece_shapes, eX, eV)
-        # G_a = E_aᵀ S⁻¹ E_a (transposed) is its stretch's block: the step moves to a neighbouring
+        # the step's stretch of contact angle (its active pieces): it moves to a neighbouring
         # stretch when a contact passes a ring node (every few steps), and searches them all on
         # its first step or after a jump
         if segment < 0 or not _same_ids(ids, segment_ids[segment]):
@@ -797,8 +805,14 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
             if found < 0:
                 return records, iterations, -step  # pieces of no stretch: a table that does not match the rows
             segment = found
-        GT = segment_gram[segment]
-        _gram_times_rows(GT, C, HT, H)
+        # H = G_a Cᵀ from the stretch's parts, at the step's cos ψ, sin ψ (those fill_piece_rows took)
+        # and its position τ in the stretch (the last stretch wraps past π)
+        offset_angle = thetas[0] - segment_start[segment]
+        if offset_angle < 0.0:
+            offset_angle += 2 * np.pi
+        tau = offset_angle / segment_width[segment]
+        parts[0], parts[1], parts[2], parts[3], parts[4], parts[5] = 1.0, cu, su, tau, cu * tau, su * tau
+        _rows_gram(segment_rows[segment], parts, H)
         _rows_times(C, Ct, H, eX, eV, w_const, cx, cv, Zu, Zw, u0, wv0)
         # u = u₀ + Zu g, w = w₀ + Zw g. The linear rows' forces g_L = b + β_u u_L + β_w w_L solve
         # (I − P_LL) g_L = c + P_LN g_N with P = β_u Zu_L + β_w Zw_L: g_L = e + F g_N, and the

@@ -629,8 +629,9 @@ def test_linear_model_takes_rings_of_different_node_counts(body, tmp_path):
 def test_linear_model_stretch_tables_hold_every_angles_pieces(body, tmp_path):
     """The linear model's tables of the stretches between ring nodes (uneven rings, so the two
     rings' nodes cut the turn apart): at any contact angle, the rows' active pieces are one
-    stretch's, in order, and its block is E_aᵀ S⁻¹ E_a of those pieces (transposed), formed here
-    from the model's own S; the stretches come in ascending angle, each once."""
+    stretch's, found in ascending angle, and the stretch's parts give H = G_a Cᵀ of the rows at
+    that angle, G_a = E_aᵀ S⁻¹ E_a formed here from the model's own S (the parts are linear in
+    cos ψ, sin ψ and the position in the stretch)."""
     from mbs import linear_rolling
     from mbs.integrator import GeneralizedAlpha
     from mbs.rolling_kernels import piece_rows
@@ -643,25 +644,35 @@ def test_linear_model_stretch_tables_hold_every_angles_pieces(body, tmp_path):
     wm, state = steady_rolling(build_model(uneven, sc), sc.speed)
     lin = linear_rolling.linearise(wm, state, sc)
     d = lin.data
-    ids, gram = d["segment_ids"], d["segment_gram"]
+    ids, tables = d["segment_ids"], d["segment_rows"]
     nz = lin.mass.shape[0] - 6 - lin.m
     counts = [int(c) for c in d["ring_geometry"][:, 2]]
     assert len(ids) == len(np.unique(np.concatenate([d["ring_theta"][i, :c] for i, c in enumerate(counts)])))
     assert len({tuple(row) for row in ids}) == len(ids)
+    assert np.all(np.diff(d["segment_start"]) > 0) and np.isclose(d["segment_width"].sum(), 2 * np.pi)
     am, af, beta, gamma = GeneralizedAlpha(rho_inf=sc.rho_inf).coefficients
     h = sc.step
     S = lin.mass + h * gamma * lin.damping + h * h * beta * (1 - af) / (1 - am) * lin.stiffness
     vectors = d["piece_vectors"]
-    found = []
-    for theta in np.sort(np.random.default_rng(3).uniform(-np.pi, np.pi, 40)):
-        active = piece_rows(np.pi - theta, lin.omega, nz, d["ring_theta"], d["ring_geometry"], d["rail_index"],
-                            d["journal_points"])[0]
+    found, errors = [], []
+    thetas = np.sort(np.append(np.random.default_rng(3).uniform(-np.pi, np.pi, 40), [-np.pi, np.pi - 1e-9]))
+    for theta in thetas:
+        psi = np.pi - theta
+        active, C = piece_rows(psi, lin.omega, nz, d["ring_theta"], d["ring_geometry"], d["rail_index"],
+                               d["journal_points"])[:2]
         match = [i for i, row in enumerate(ids) if np.array_equal(row, active)]
         assert len(match) == 1
-        found.append(match[0])
+        i = match[0]
+        found.append(i)
         E = vectors[:, active]
-        expected = (E.T @ np.linalg.solve(S, E)).T
-        assert np.allclose(gram[match[0]], expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
-        # (G_a is not symmetric: S holds the Coriolis terms; the kernel reads it transposed)
-        assert not np.allclose(gram[match[0]], expected.T, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
-    assert np.all(np.diff(found) >= 0)  # ascending angle, ascending stretch
+        expected = (E.T @ np.linalg.solve(S, E)) @ C.T  # H = G_a Cᵀ (a, k)
+        tau = ((theta - d["segment_start"][i]) % (2 * np.pi)) / d["segment_width"][i]
+        assert -1e-12 <= tau <= 1 + 1e-12
+        c, s = np.cos(psi), np.sin(psi)
+        H = (np.array([1.0, c, s, tau, c * tau, s * tau]) @ tables[i]).reshape(expected.shape)
+        errors.append(np.abs(H - expected).max() / np.abs(expected).max())
+    print(f"stretch tables: H within {max(errors):.1e} of G_a C^T over {len(thetas)} angles")
+    assert max(errors) <= 1e-10
+    inside = (thetas >= d["segment_start"][0]) & (thetas < d["segment_start"][-1])  # (the last wraps past π)
+    assert np.all(np.diff(np.array(found)[inside]) >= 0)  # ascending angle, ascending stretch
+    assert found[0] == found[-1] == len(ids) - 1  # -π and just below π: the stretch that wraps
