@@ -7,8 +7,10 @@ The body: the `standard` preset reduced with 60 free-free modes, RBE3 journals a
 to n = 4 (cached in bench/cache/). The scenario: 300 km/h, 140 kN axle load, a 50 mm flat on the
 right wheel, the co-running track; run by the full floating frame and by the model linearised
 about steady rolling (``run.model = "linear"``, timed over one whole simulated second, the
-target's own measure, after a short run that compiles it, three times through the script, the
-median reported). Each contender runs in its own process with one BLAS thread.
+target's own measure, as `wheelflex simulate` runs it: with the samples, the running safety and
+the results file written as it goes; after a short run that compiles it, three times through the
+script, the median reported; the integration alone, without samples or file, is reported
+beside). Each contender runs in its own process with one BLAS thread.
 Writes bench/results/mbs.json.
 """
 
@@ -70,11 +72,11 @@ print(json.dumps({{"modes": body.n_modes, "steps": steps, "wall_s": wall, "step_
 """
 
 OURS_LINEAR = """
-import dataclasses, json, time
+import dataclasses, json, os, tempfile, time
 from mbs import linear_rolling
 from mbs.body import load_body
 from mbs.scenario import read_scenario
-from mbs.simulate import build_model, check_step, steady_rolling
+from mbs.simulate import build_model, check_step, simulate, steady_rolling
 body = load_body({body!r})
 sc = dataclasses.replace(read_scenario({scenario!r}), model="linear")
 t0 = time.perf_counter()
@@ -85,13 +87,20 @@ lin = linear_rolling.linearise(wm, state, sc)
 setup = time.perf_counter() - t0
 x, v = linear_rolling.coordinates(lin, state)
 linear_rolling.run(lin, x, v, dataclasses.replace(sc, duration=10 * sc.step))  # compile (cached after)
+# as `wheelflex simulate` runs it: the samples, running safety and results file written as it goes
+with tempfile.TemporaryDirectory() as folder:
+    summary = simulate(body, sc, os.path.join(folder, "result.h5"))
+wall = summary["run_wall_s"]
+# the integration alone, no samples or file
 t0 = time.perf_counter()
-summary = linear_rolling.run(lin, x, v, sc)
-wall = time.perf_counter() - t0
+alone = linear_rolling.run(lin, x, v, sc)
+wall_alone = time.perf_counter() - t0
 steps = summary["steps"]
 print(json.dumps({{"modes": body.n_modes, "steps": steps, "wall_s": wall, "step_us": 1e6 * wall / steps,
                   "newton_per_step": summary["newton_iterations"] / steps, "setup_s": setup,
-                  "real_time_factor": steps * sc.step / wall, "peak_force_kn": max(summary["peak_force_n"]) / 1e3}}))
+                  "real_time_factor": steps * sc.step / wall, "peak_force_kn": max(summary["peak_force_n"]) / 1e3,
+                  "integration_alone_step_us": 1e6 * wall_alone / steps,
+                  "integration_alone_real_time_factor": steps * sc.step / wall_alone}}))
 """
 
 OURS_FREE = """

@@ -525,7 +525,7 @@ def orientation(lin: LinearRolling, t: np.ndarray, phi: np.ndarray) -> np.ndarra
                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=1)
 
 
-def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, chunk_records: int = 256,
+def run(lin: LinearRolling, x: np.ndarray, v: np.ndarray, scenario: Scenario, chunk_records: int = 2048,
         on_chunk=None) -> dict:
     """Integrate the scenario's duration from (x, ẋ) at t = 0 with generalized-α at its step.
 

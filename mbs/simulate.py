@@ -13,6 +13,7 @@ import dataclasses
 import json
 import math
 import os
+import time
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -547,10 +548,12 @@ def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: S
         if progress is not None:
             progress(done, n)
 
+    started = time.perf_counter()
     with streamed(writer):
         summary = linear_rolling.run(lin, x, v, scenario, on_chunk=on_chunk)
+    wall = time.perf_counter() - started
     h = scenario.step
-    return {"static_force_n": static_forces, "peak_force_n": summary["peak_force_n"], "steps": n,
+    return {"static_force_n": static_forces, "peak_force_n": summary["peak_force_n"], "steps": n, "run_wall_s": wall,
             "rejected_steps": 0, "smallest_step_s": h, "largest_step_s": h,
             "newton_iterations": summary["newton_iterations"], "final_time_s": n * h,
             "wheels": list(wm.wheel_names), "model": "linear", "running_safety": forces.safety(scenario)}
@@ -559,8 +562,9 @@ def _simulate_linear(body: Body, scenario: Scenario, wm: WheelsetModel, state: S
 def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
              progress: Callable[[int, int], None] | None = None) -> dict:
     """Run a scenario. Returns a summary (peak and static contact forces per wheel, steps,
-    Newton iterations, the running safety of :func:`mbs.safety.running_safety`) and, with
-    ``output``, writes the results file."""
+    Newton iterations, the wall time of the time integration with its output ``run_wall_s``, the
+    running safety of :func:`mbs.safety.running_safety`) and, with ``output``, writes the results
+    file."""
     wm = build_model(body, scenario)
     check_step(wm, scenario)
     # a run on a curve from the start starts in steady curving; one with a straight before the
@@ -598,6 +602,7 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
     steps = rejected = 0
     h_used = []
     t = 0.0
+    started = time.perf_counter()
     with streamed(writer):
         while t < scenario.duration * (1 - 1e-12):
             if control is None:
@@ -624,7 +629,8 @@ def simulate(body: Body, scenario: Scenario, output: str | Path | None = None,
                 progress(min(steps, n) if control is None else int(round(t / scenario.duration * n)), n)
             if control is None and steps >= n:
                 break
-    return {"static_force_n": static_forces, "peak_force_n": peak.tolist(), "steps": steps,
+    wall = time.perf_counter() - started
+    return {"static_force_n": static_forces, "peak_force_n": peak.tolist(), "steps": steps, "run_wall_s": wall,
             "rejected_steps": rejected, "smallest_step_s": float(min(h_used)), "largest_step_s": float(max(h_used)),
             "newton_iterations": iterations, "final_time_s": t, "wheels": list(wm.wheel_names), **curving,
             "running_safety": forces.safety(scenario)}

@@ -142,7 +142,9 @@ def _run_simulate(args: argparse.Namespace) -> int:
     print(f"body      {args.body}: {body.n_modes} elastic vectors, {body.mass:.6g} kg")
     print(f"scenario  {args.scenario}: {scenario.speed * 3.6:g} km/h, {scenario.duration:g} s at h = {scenario.step:g} s, "
           f"track {scenario.track}, {len(scenario.defects)} defect(s), {scenario.model} model")
-    print(f"steps     {summary['steps']}, {summary['newton_iterations'] / max(summary['steps'], 1):.2f} Newton iterations per step")
+    print(f"steps     {summary['steps']}, {summary['newton_iterations'] / max(summary['steps'], 1):.2f} Newton iterations per step, "
+          f"{summary['run_wall_s']:.3g} s wall for {summary['final_time_s']:g} s simulated "
+          f"(real-time factor {summary['final_time_s'] / max(summary['run_wall_s'], 1e-300):.3g})")
     for name, s0, peak in zip(summary["wheels"], summary["static_force_n"], summary["peak_force_n"]):
         print(f"contact   {name}: static {s0 / 1e3:.2f} kN, peak {peak / 1e3:.2f} kN")
     if "steady_curving" in summary:
