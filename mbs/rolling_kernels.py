@@ -365,6 +365,18 @@ def _condense_linear_rows(kn, u0, wv0, Zu, Zw, condensed, un0, wn0, Zun, Zwn):
     """The contacts' rows with the linear rows' forces g_L = e + F g_N (condensed = [e, F] (kl,
     1 + kn)) put in: u_N = un₀ + Zun g_N, w_N = wn₀ + Zwn g_N (kn,), (kn, kn)."""
     kl = condensed.shape[0]
+    if kl == 4:  # two journals: each entry summed in registers over the four (370 against 1 050 cycles)
+        c0, c1, c2, c3 = condensed[0], condensed[1], condensed[2], condensed[3]
+        for i in range(kn):
+            a0, a1, a2, a3 = Zu[i, kn], Zu[i, kn + 1], Zu[i, kn + 2], Zu[i, kn + 3]
+            b0, b1, b2, b3 = Zw[i, kn], Zw[i, kn + 1], Zw[i, kn + 2], Zw[i, kn + 3]
+            un0[i] = u0[i] + a0 * c0[0] + a1 * c1[0] + a2 * c2[0] + a3 * c3[0]
+            wn0[i] = wv0[i] + b0 * c0[0] + b1 * c1[0] + b2 * c2[0] + b3 * c3[0]
+            for col in range(kn):
+                f0, f1, f2, f3 = c0[1 + col], c1[1 + col], c2[1 + col], c3[1 + col]
+                Zun[i, col] = Zu[i, col] + a0 * f0 + a1 * f1 + a2 * f2 + a3 * f3
+                Zwn[i, col] = Zw[i, col] + b0 * f0 + b1 * f1 + b2 * f2 + b3 * f3
+        return
     for i in range(kn):
         un0[i], wn0[i] = u0[i], wv0[i]
         for col in range(kn):
