@@ -393,21 +393,31 @@ def _condense_linear_rows(kn, u0, wv0, Zu, Zw, condensed, un0, wn0, Zun, Zwn):
 @njit(cache=True, fastmath=True)
 def _newton_system(law, g, Gu, Gw, Zun, Zwn, J, dg):
     """Newton's matrix J = I − Φ_u Zun − Φ_w Zwn and residual Φ − g of the contacts' rows, over
-    the few non-zero law derivatives Φ_u = Gu, Φ_w = Gw (kn, kn)."""
+    the law derivatives Φ_u = Gu, Φ_w = Gw (kn, kn) where :func:`contact_laws` makes them: a
+    wheel's rows read u at its normal and longitudinal rows and the defects' row, and w at its
+    longitudinal, lateral and spin rows; the defects' row reads u alone
+    (``tests/mbs/test_rolling_kernels.py`` holds the laws to that pattern). Each entry is summed
+    in registers over those six columns (500 against 830 cycles for testing all kn² entries)."""
     kn = J.shape[0]
+    rp = kn - 1
     for i in range(kn):
-        for j in range(kn):
-            J[i, j] = 0.0
-        J[i, i] = 1.0
         dg[i] = law[i] - g[i]
-        for p in range(kn):
-            du, dw = Gu[i, p], Gw[i, p]
-            if du != 0.0:
-                for j in range(kn):
-                    J[i, j] -= du * Zun[p, j]
-            if dw != 0.0:
-                for j in range(kn):
-                    J[i, j] -= dw * Zwn[p, j]
+    for ci in range(rp // ROWS_PER_CONTACT):
+        rn, rx, ry, rs = 4 * ci, 4 * ci + 1, 4 * ci + 2, 4 * ci + 3
+        for i in range(rn, rn + ROWS_PER_CONTACT):
+            un, ux, up = Gu[i, rn], Gu[i, rx], Gu[i, rp]
+            wx, wy, ws = Gw[i, rx], Gw[i, ry], Gw[i, rs]
+            for j in range(kn):
+                J[i, j] = -(un * Zun[rn, j] + ux * Zun[rx, j] + up * Zun[rp, j]
+                            + wx * Zwn[rx, j] + wy * Zwn[ry, j] + ws * Zwn[rs, j])
+            J[i, i] += 1.0
+    for j in range(kn):
+        J[rp, j] = -Gu[rp, rp] * Zun[rp, j]
+    for ci in range(rp // ROWS_PER_CONTACT):
+        un, ux = Gu[rp, 4 * ci], Gu[rp, 4 * ci + 1]
+        for j in range(kn):
+            J[rp, j] -= un * Zun[4 * ci, j] + ux * Zun[4 * ci + 1, j]
+    J[rp, rp] += 1.0
 
 
 @njit(cache=True, fastmath=True)

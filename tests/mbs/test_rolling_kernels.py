@@ -6,8 +6,8 @@ import pytest
 
 from mbs.creep import CreepLaw
 from mbs.defects import HaversineFlat
-from mbs.rolling_kernels import (JOURNAL_COMPONENTS, ROWS_PER_JOURNAL, _solve_columns, _solve_small, creep_forces,
-                                 hermite, point_laws)
+from mbs.rolling_kernels import (JOURNAL_COMPONENTS, ROWS_PER_JOURNAL, _newton_system, _solve_columns, _solve_small,
+                                 contact_laws, creep_forces, hermite, point_laws)
 
 
 def _creep_parameters(law: CreepLaw) -> np.ndarray:
@@ -92,7 +92,7 @@ def test_journal_rows_are_their_laws():
     levers = rng.standard_normal((nj, 3))
     anchor_velocity = np.array([83.0, 0.0, 0.0])
     g, Gu, Gw, readings = np.zeros(k), np.zeros((k, k)), np.zeros((k, k)), np.zeros((nc, 10))
-    contact = np.array([[1e11, 0.0, 0.0]] * nc)
+    contact = np.array([[1e11, 0.0, 0.0, np.cbrt(1e11)]] * nc)
     creep = np.zeros((nc, 7))
     t = 0.37
     point_laws(u, w, t, 0.0, contact, np.zeros((nc, 4)), np.zeros((nc, 4)), np.zeros((nc, 4)), np.zeros((nc, 4)),
@@ -163,3 +163,77 @@ def test_step_coordinates_make_the_stiffness_part_block_diagonal():
     jordan[3, 4] = 1.0  # S⁻¹K = a Jordan block on the elastic coordinates
     T, _, stiffness = _step_coordinates(np.eye(n), np.zeros((n, n)), jordan, e)
     assert np.array_equal(T, np.eye(8)) and np.array_equal(stiffness, jordan)
+
+
+def _law_pattern(nc: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where _newton_system takes the contact laws' derivatives to be: Φ_u of each wheel's rows at
+    its normal and longitudinal rows and the defects' row (which reads u there too), Φ_w of each
+    wheel's creep rows at its longitudinal, lateral and spin rows."""
+    kn = 4 * nc + 1
+    rp = kn - 1
+    on_u, on_w = np.zeros((kn, kn), bool), np.zeros((kn, kn), bool)
+    for ci in range(nc):
+        rows = slice(4 * ci, 4 * ci + 4)
+        on_u[rows, [4 * ci, 4 * ci + 1, rp]] = True
+        on_w[4 * ci + 1:4 * ci + 4, 4 * ci + 1:4 * ci + 4] = True  # (the normal row reads no w)
+        on_u[rp, [4 * ci, 4 * ci + 1]] = True
+    on_u[rp, rp] = True
+    return on_u, on_w
+
+
+def test_contact_laws_derivatives_keep_to_the_newton_pattern():
+    """The contact laws' derivatives, with defects, irregularity and creep on and the wheels in
+    contact at random states, are non-zero only where _newton_system reads them (so the Newton
+    matrix misses none), and everywhere there at some state."""
+    nc = 2
+    kn = 4 * nc + 1
+    on_u, on_w = _law_pattern(nc)
+    law = CreepLaw(0.5 / 0.46, 0.5 / 0.3, friction=0.3)
+    creep = np.array([_creep_parameters(law)] * nc)
+    n = 2 ** 12
+    angles = -np.pi + 2 * np.pi * np.arange(n) / n
+    flat = HaversineFlat(0.05, 0.46, centre=np.pi - 0.3)
+    table = np.array([flat.radius_deviation(a) for a in angles])
+    defect_v, defect_d = np.array([table[:, 0]] * nc), np.array([table[:, 1]] * nc)
+    xs = np.linspace(-1.0, 1.0, 201)
+    irr_v, irr_d = np.array([2e-5 * np.sin(9 * xs)] * nc), np.array([18e-5 * np.cos(9 * xs)] * nc)
+    irr_grid = np.array([[-1.0, 0.01]] * nc)
+    c_h = 1.0e11
+    contact = np.array([[c_h, 1.0, 1.0, np.cbrt(c_h)]] * nc)
+    rng = np.random.default_rng(7)
+
+    def laws(u, w):
+        g, Gu, Gw, readings = np.zeros(kn), np.zeros((kn, kn)), np.zeros((kn, kn)), np.zeros((nc, 10))
+        contact_laws(u, w, 0.25, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, True, 83.0,
+                     g, Gu, Gw, readings, np.zeros(3), np.zeros((3, 3)), np.zeros(3), True)
+        return g, Gu, Gw
+
+    seen_u, seen_w = np.zeros((kn, kn), bool), np.zeros((kn, kn), bool)
+    for _ in range(20):
+        u = np.zeros(kn)
+        u[[0, 4]] = -rng.uniform(4e-4, 6e-4, nc)  # in contact, in the flat too (3.4e-4 deep)
+        u[[1, 5]] = rng.uniform(-0.5, 0.5, nc)  # along the irregularity
+        u[kn - 1] = rng.uniform(-0.4, 0.4)  # across the flat (θ = π - 0.25 - φ_y)
+        w = 1e-2 * rng.standard_normal(kn)
+        g, Gu, Gw = laws(u, w)
+        assert g[[0, 4]].min() > 0
+        assert not Gu[~on_u].any() and not Gw[~on_w].any()
+        seen_u |= Gu != 0
+        seen_w |= Gw != 0
+    # and the pattern is what the laws use, not a loose bound: every place of it was reached
+    assert (seen_u == on_u).all() and (seen_w == on_w).all()
+
+
+def test_newton_matrix_is_identity_less_the_law_products():
+    """J = I - Φ_u Zu - Φ_w Zw and the residual Φ - g, for derivatives on the laws' pattern."""
+    nc = 2
+    kn = 4 * nc + 1
+    on_u, on_w = _law_pattern(nc)
+    rng = np.random.default_rng(8)
+    Gu, Gw = np.where(on_u, rng.standard_normal((kn, kn)), 0.0), np.where(on_w, rng.standard_normal((kn, kn)), 0.0)
+    Zu, Zw = rng.standard_normal((kn, kn)), rng.standard_normal((kn, kn))
+    law, g = rng.standard_normal(kn), rng.standard_normal(kn)
+    J, dg = np.full((kn, kn), np.nan), np.zeros(kn)
+    _newton_system(law, g, Gu, Gw, Zu, Zw, J, dg)
+    assert np.allclose(J, np.eye(kn) - Gu @ Zu - Gw @ Zw, rtol=1e-13, atol=1e-13)
+    assert np.allclose(dg, law - g)
