@@ -554,15 +554,19 @@ def point_laws(u, w, t, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, 
     return g, Gu, Gw, readings
 
 
-@njit(cache=True)
-def _matvec(A, x, out, accumulate):
-    """out (+)= A x with loops: the BLAS call costs more than the product at these sizes (and
-    fastmath's vectorised loops cost more than they save on rows this short)."""
-    for i in range(A.shape[0]):
-        acc = 0.0
-        for j in range(A.shape[1]):
-            acc += A[i, j] * x[j]
-        out[i] = out[i] + acc if accumulate else acc
+@njit(cache=True, fastmath=True)
+def _rows_at(Zun, Zwn, un0, wn0, g, u, w):
+    """The contacts' rows at their forces g: u = un₀ + Zun g, w = wn₀ + Zwn g (kn,), both in one
+    pass (100 against 240 cycles for two loops of BLAS-free products)."""
+    kn = u.size
+    for i in range(kn):
+        au = un0[i]
+        aw = wn0[i]
+        for j in range(kn):
+            au += Zun[i, j] * g[j]
+            aw += Zwn[i, j] * g[j]
+        u[i] = au
+        w[i] = aw
 
 
 @njit(cache=True, fastmath=True)
@@ -860,10 +864,7 @@ def advance(n_steps, record_every, first_step, h, coefficients, x, v, vdot, acce
         previous_size = 1.0
         for it in range(max_iter):
             iterations += 1
-            u[:] = un0
-            w[:] = wn0
-            _matvec(Zun, g[:kn], u, True)
-            _matvec(Zwn, g[:kn], w, True)
+            _rows_at(Zun, Zwn, un0, wn0, g, u, w)
             contact_laws(u, w, psi_nominal, contact, defect_v, defect_d, irr_v, irr_d, irr_grid, creep, creep_on,
                          speed, law, Gu, Gw, readings, T, dT, dTdN, it != 1)
             if it == 1:
