@@ -364,8 +364,10 @@ def _segment_tables(vectors: np.ndarray, solved_pieces: np.ndarray, omega: float
     nodes = np.unique(np.concatenate([ring_theta[i, :counts[i]] for i in range(ring_theta.shape[0])]))
     ends = np.append(nodes[1:], nodes[0] + 2 * np.pi)
     widths = ends - nodes
-    rows_at = lambda psi, pinned=None: piece_rows(psi, omega, nz, ring_theta, ring_geometry, d["rail_index"],  # noqa: E731
-                                                  d["journal_points"], pinned)
+
+    def rows_at(psi: float, pinned: np.ndarray | None = None) -> tuple:
+        return piece_rows(psi, omega, nz, ring_theta, ring_geometry, d["rail_index"], d["journal_points"], pinned)
+
     all_ids, tables = [], []
     for start, width in zip(nodes, widths):
         middle = start + 0.5 * width
