@@ -134,7 +134,7 @@ def rotating_terms(
     K_geo = NodeScalarProduct(scalar_geo)
     del scalar_geo
     if node_shapes is None:
-        Ks = _project(T, T.T.tocsr(), K_geo, elastic)
+        Ks = _project(block_product(T), block_product(T.T.tocsr()), K_geo, elastic)  # (MKL's products)
     else:
         Ks = projected(K_geo, node_shapes, chunk=128)  # (T V)^T K_geo (T V) = V^T (T^T K_geo T) V
     return RotatingTerms(G, C, L, H, Ks, u0_q)  # projected() returns them exactly (skew-)symmetric
