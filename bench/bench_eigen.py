@@ -6,7 +6,14 @@ Contenders, each in its own process on the same mesh (so each peak memory is its
 - wheelflex in double precision (``block-double``): the same Lanczos on a double factor;
 - arpack+pardiso: scipy ``eigsh`` on the same PARDISO factor, one solve per Lanczos vector;
 - scipy default: ``eigsh(K, M=M, sigma=...)`` with its own SuperLU factorisation, run only where
-  it fits in memory (it exceeded 15 GiB at 0.33 M DOF on this machine).
+  it fits in memory (it exceeded 15 GiB at 0.33 M DOF on this machine);
+- issue-reference: not a contender but the machine's speed. The foundation issue gives its figures
+  as measured here at 1.1 M DOF, among them "PARDISO factorisation 52 s"
+  (`../shared/design/install-and-solver-notes.md`: 52.2 s, PARDISO SPD, mtype 2). This step makes
+  that measurement again in the same run: pypardiso with mtype 2 and PARDISO's defaults factorising
+  the upper triangle of K - sigma M (sigma = -(2 pi 1 Hz)^2, the mesh's DOF order, double
+  precision). Its time over 52.2 s is how much slower the machine runs than when the issue's figures
+  were taken, and the results give wheelflex's time scaled by it beside the raw one.
 Target (foundation issue): 60 modes at 1.1 M DOF in under 90 s, peak under 12 GiB.
 
     python bench/bench_eigen.py [--sizes 0.0218,0.0142] [--contenders block,block-double,arpack]
@@ -23,6 +30,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import PEAK_SNIPPET, mesh_path, run_child, wheelset_like_mesh, write_results  # noqa: E402
 
 N_MODES = 60
+#: the foundation issue's "PARDISO factorisation 52 s" at 1.1 M DOF, as the install notes give it
+ISSUE_FACTORISATION_S = 52.2
 
 CHILD = PEAK_SNIPPET + """
 import json, time
@@ -37,7 +46,16 @@ fem = assemble(mesh, STEEL)
 K, M = fem.K, fem.M  # (M is expanded to DOFs on first use: part of assembly, timed in bench_assembly)
 method = {method!r}
 t0 = time.perf_counter()
-if method == "scipy-default":
+if method == "issue-reference":
+    import scipy.sparse as sp
+    from pypardiso import PyPardisoSolver
+    U = sp.triu((K - (-(2 * np.pi) ** 2) * M).tocsr(), format="csr")
+    U.sort_indices()
+    solver = PyPardisoSolver(mtype=2)
+    t0 = time.perf_counter()  # (the factorisation alone: the issue's figure)
+    solver.factorize(U)
+    freqs, n_solves, solver, timings = [], None, "pypardiso mtype 2, PARDISO's defaults", {{}}
+elif method == "scipy-default":
     import scipy.sparse.linalg as spla
     sigma = -(2 * np.pi) ** 2
     vals, _ = spla.eigsh(K.tocsc(), k={n} + 6, M=M.tocsc(), sigma=sigma)
@@ -64,9 +82,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sizes", default="0.0218,0.0142", help="element sizes, m (about 0.33 M and 1.1 M DOF)")
     parser.add_argument("--scipy-default-size", type=float, default=0.035, help="size at which scipy's default runs")
-    parser.add_argument("--contenders", default="block,block-double,arpack",
+    parser.add_argument("--contenders", default="block,block-double,arpack,issue-reference",
                         help="what runs at each size; 'block' (ours, the default solver) always runs first; "
-                             "also block-threaded-blas (ours with OpenBLAS on every thread)")
+                             "also block-threaded-blas (ours with OpenBLAS on every thread); issue-reference "
+                             "is the machine-speed step (see above)")
     parser.add_argument("--name", default="eigen", help="results file bench/results/NAME.json")
     args = parser.parse_args()
     cases = []
@@ -84,6 +103,8 @@ def main() -> None:
         ours = row["block"]
         for method in methods[1:]:
             other = row[method]
+            if method == "issue-reference":
+                continue
             if "seconds" in ours and "seconds" in other:
                 row[f"speedup_vs_{method}"] = other["seconds"] / ours["seconds"]
                 a, b = ours["frequencies_hz"], other["frequencies_hz"]
@@ -91,9 +112,17 @@ def main() -> None:
         cases.append(row)
     sized = cases[:-1] if args.scipy_default_size > 0 else cases
     largest = max(sized, key=lambda c: c["block"].get("n_dofs", 0))["block"]
-    summary = {"n_modes": N_MODES, "cases": cases, "targets_at_largest": {
-        "n_dofs": largest.get("n_dofs"), "under_90_s": largest.get("seconds", 1e9) < 90,
-        "peak_under_12_gib": largest.get("peak_gib", 1e9) < 12}}
+    targets = {"n_dofs": largest.get("n_dofs"), "under_90_s": largest.get("seconds", 1e9) < 90,
+               "peak_under_12_gib": largest.get("peak_gib", 1e9) < 12}
+    row = max(sized, key=lambda c: c["block"].get("n_dofs", 0))
+    reference = row.get("issue-reference", {}).get("seconds")
+    if reference and "seconds" in largest:
+        # the machine's speed against the issue's own measurement, and our time at that speed
+        targets.update(issue_reference_factorisation_s=ISSUE_FACTORISATION_S, reference_factorisation_s=reference,
+                       machine_slower_by=reference / ISSUE_FACTORISATION_S,
+                       seconds_at_issue_speed=largest["seconds"] * ISSUE_FACTORISATION_S / reference,
+                       under_90_s_at_issue_speed=largest["seconds"] * ISSUE_FACTORISATION_S / reference < 90)
+    summary = {"n_modes": N_MODES, "cases": cases, "targets_at_largest": targets}
     print("written", write_results(args.name, summary))
 
 

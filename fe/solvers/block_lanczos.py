@@ -88,10 +88,16 @@ CHOLESKY_QR_MIN_RATIO = 1e-8
 #: (240 solves in 16-column blocks) every block took it: orthogonalisation 12.6 s against
 #: 14.5-15.2 s, frequencies within 3e-13
 CHOLESKY_QR_MIN_RATIO_DOUBLE = 1e-4
+#: a float64 block whose M-Gram matrix has eigenvalues within this ratio (M-condition up to 100,
+#: as most Lanczos blocks after the first few: 5-22 on the benchmark wheelset) takes one Cholesky
+#: pass, which leaves Q^T M Q - I near eps64 * 100 = 2e-14, the second pass's own rounding level
+#: (a float32 block keeps both: one pass of float32 products leaves some 1e-6, above the 1e-7
+#: departure at which the mixed solve's refinement takes its Ritz vectors as they are)
+CHOLESKY_QR_ONE_PASS_RATIO_DOUBLE = 1e-2
 
 
 def cholesky_qr2(
-    X: np.ndarray, MX: np.ndarray, floor: float
+    X: np.ndarray, MX: np.ndarray, floor: float, overwrite: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """X = Q R with Q^T M Q = I by Cholesky QR twice, or None where that is not safe.
 
@@ -101,7 +107,9 @@ def cholesky_qr2(
     than 1 / CHOLESKY_QR_MIN_RATIO (1 / CHOLESKY_QR_MIN_RATIO_DOUBLE for float64). The Gram
     matrices are summed in float64 (a float32 X's entries are exact there), so X is
     orthonormalised as accurately as its precision can store Q. Q and M Q (from the given M X:
-    no sparse product) are new arrays of X's precision; R (b, b) is upper triangular, float64.
+    no sparse product) are new arrays of X's precision, or X's and M X's own memory with
+    ``overwrite``; R (b, b) is upper triangular, float64. A float64 block within
+    CHOLESKY_QR_ONE_PASS_RATIO_DOUBLE takes one pass.
     """
     b = X.shape[1]
     if b == 0 or X.dtype not in (np.float32, np.float64):
@@ -116,7 +124,12 @@ def cholesky_qr2(
         return None
     L = np.linalg.cholesky(G)
     to_first = sla.solve_triangular(L, np.eye(b), lower=True).T.astype(X.dtype)  # L^-T
-    Q, MQ = tall_matmul(X, to_first), tall_matmul(MX, to_first)
+    if overwrite:  # (fresh blocks of this size page-fault in: 0.03 s each at 1.1 M x 16)
+        Q, MQ = tall_rmul_inplace(X, to_first), tall_rmul_inplace(MX, to_first)
+    else:
+        Q, MQ = tall_matmul(X, to_first), tall_matmul(MX, to_first)
+    if X.dtype == np.float64 and w[0] >= CHOLESKY_QR_ONE_PASS_RATIO_DOUBLE * w[-1]:
+        return Q, MQ, L.T
     (G,) = tall_grams_double(Q, MQ)
     L2 = np.linalg.cholesky(0.5 * (G + G.T))
     to_second = sla.solve_triangular(L2, np.eye(b), lower=True).T.astype(X.dtype)
@@ -126,7 +139,8 @@ def cholesky_qr2(
 
 
 def m_orthonormalise(
-    X: np.ndarray, MX: np.ndarray, reference: float, rank_tol: float | None = None, chunk: int = 65536
+    X: np.ndarray, MX: np.ndarray, reference: float, rank_tol: float | None = None, chunk: int = 65536,
+    overwrite: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """X = Q R with Q^T M Q = I, stably, given M X.
 
@@ -149,13 +163,15 @@ def m_orthonormalise(
     taken in float64 either way. ``rank_tol`` defaults to 1e-12 for float64 and 1e-6 for float32
     (about 16 float32 roundings: what the reorthogonalisation leaves of a dependent direction).
 
+    ``overwrite``: X and M X may be overwritten (the fast path then makes Q and M Q in their memory).
+
     Returns Q (n, k), M Q and R (k, b).
     """
     n, b = X.shape
     dtype = X.dtype
     if rank_tol is None:
         rank_tol = 1e-6 if dtype == np.float32 else 1e-12
-    fast = cholesky_qr2(X, MX, rank_tol * reference)
+    fast = cholesky_qr2(X, MX, rank_tol * reference, overwrite)
     if fast is not None:
         return fast
     size = max(chunk, 2 * b)
@@ -314,7 +330,7 @@ def block_lanczos(
                 break
         coeff = coeff[r:]  # projections on the deflated vectors are not part of H
         MQ_previous = MQ
-        Qn, MQ, R = m_orthonormalise(W, MW, scale)
+        Qn, MQ, R = m_orthonormalise(W, MW, scale, overwrite=True)
         t_orth += time.perf_counter() - t1
         dim = k - r
         H[:dim, block] = coeff

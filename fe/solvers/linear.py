@@ -47,6 +47,7 @@ import scipy.sparse.linalg as spla
 
 from wheelflex.errors import SolverError
 
+from .dense import over_chunks
 from .ordering import node_nested_dissection
 from .products import block_product
 from .sparse_kernels import upper_blocks
@@ -195,17 +196,41 @@ def upper_block_triangle(A: sp.csr_matrix, size: int = NODE_BLOCK) -> sp.bsr_mat
     return upper_blocks(A, size, BLOCK_FILL_LIMIT)
 
 
-def _fortran_copy(b: np.ndarray, dtype: type, width: int | None = None, chunk: int = 8192) -> np.ndarray:
+#: rows per chunk of the copies into and out of PARDISO's column-major blocks: 1.1 M x 16 float32
+#: is 70 MB, and a chunk's columns (8192 rows x 16 x 8 bytes at most) stay in cache
+COPY_CHUNK_ROWS = 8192
+
+
+def _fortran_copy(b: np.ndarray, dtype: type, width: int | None = None) -> np.ndarray:
     """b (n,) or (n, k) as a Fortran array of ``dtype``, with zero columns after b's up to
-    ``width`` (≥ k) when given; a C-ordered block is transposed by row chunks that stay in cache
-    (0.06 s against 0.17 s for numpy's own copy of 1.1 M x 12)."""
+    ``width`` (≥ k) when given; a C-ordered block is transposed by row chunks that stay in cache,
+    shared among threads (1.1 M x 16 float32: 0.026 s against 0.037 s on one thread and 0.17 s for
+    numpy's own copy; 1.1 M x 70 float64 into 72 columns 0.19 against 0.32 s)."""
     if b.ndim == 1 or (width in (None, b.shape[1]) and b.flags.f_contiguous):
         return np.asfortranarray(b, dtype=dtype)
     width = b.shape[1] if width is None else width
-    out = np.zeros((width, b.shape[0]), dtype=dtype)
-    for s in range(0, b.shape[0], chunk):
-        out[:b.shape[1], s:s + chunk] = b[s:s + chunk].T
+    out = np.empty((width, b.shape[0]), dtype=dtype)
+    out[b.shape[1]:] = 0.0
+
+    def chunk(s: int, e: int) -> None:
+        out[:b.shape[1], s:e] = b[s:e].T
+
+    over_chunks(b.shape[0], chunk, COPY_CHUNK_ROWS)
     return out.T
+
+
+def _c_copy(x: np.ndarray, dtype: type) -> np.ndarray:
+    """A C-ordered copy of ``dtype`` of a solution block x (n,) or (n, k) (PARDISO's are column-major),
+    by row chunks shared among threads (1.1 M x 70 float64: 0.19 s against 0.30 s for numpy's)."""
+    if x.ndim == 1:
+        return np.ascontiguousarray(x, dtype=dtype)
+    out = np.empty(x.shape, dtype=dtype)
+
+    def chunk(s: int, e: int) -> None:
+        out[s:e] = x[s:e]
+
+    over_chunks(x.shape[0], chunk, COPY_CHUNK_ROWS)
+    return out
 
 
 class PardisoFactorization:
@@ -346,8 +371,8 @@ class PardisoFactorization:
         if nrhs > 1 and nrhs % REPRODUCIBLE_RHS_MULTIPLE:
             # zero columns cost little next to the factor's memory traffic, and make the bits the same
             width = -(-nrhs // REPRODUCIBLE_RHS_MULTIPLE) * REPRODUCIBLE_RHS_MULTIPLE
-            return np.ascontiguousarray(self._call(33, b, width)[:, :nrhs], dtype=out)
-        return np.ascontiguousarray(self._call(33, b), dtype=out)
+            return _c_copy(self._call(33, b, width)[:, :nrhs], out)
+        return _c_copy(self._call(33, b), out)
 
     def free(self) -> None:
         """Release MKL's memory for this factor."""
