@@ -215,6 +215,13 @@ def test_cholesky_qr_serves_well_conditioned_float32_blocks_only():
     assert np.abs(Q @ R - good).max() < 1e-13 * np.abs(good).max() and np.allclose(MQ, M @ Q, rtol=0, atol=1e-14)
     smallest = np.linalg.svd(X.astype(float), compute_uv=False)[-1]
     assert cholesky_qr2(X, MX, smallest / 5) is None  # within 10x of the rank threshold
+    # a float64 block of M-condition up to 100 takes one pass (measured 2e-15), here in its own memory
+    fine = block(5.0, np.float64)
+    X_given, MX_given = fine.copy(), M @ fine
+    Q, MQ, R = cholesky_qr2(X_given, MX_given, 1e-12 * np.linalg.norm(fine), overwrite=True)
+    assert np.shares_memory(Q, X_given) and np.shares_memory(MQ, MX_given)
+    assert np.abs(Q.T @ (M @ Q) - np.eye(b)).max() < 1e-14
+    assert np.abs(Q @ R - fine).max() < 1e-13 * np.abs(fine).max() and np.allclose(MQ, M @ Q, rtol=0, atol=1e-14)
 
 
 def test_refinement_reaches_the_exact_pairs_from_a_poor_operator_in_several_steps():

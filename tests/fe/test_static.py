@@ -175,3 +175,19 @@ def test_a_definite_factor_keeps_no_copy_of_the_matrix_and_its_solves_read_none(
     assert np.all(np.isfinite(x)) and np.linalg.norm(A @ x - b) < 1e-10 * np.linalg.norm(b)
     assert kept._iparm[6] == 0  # no refinement step was taken
     kept.free()
+
+
+def test_pardiso_blocks_are_copied_whole_and_padded_with_zeros():
+    """The column-major copies into PARDISO (by row chunks on the pool) hold every entry, in order,
+    with zero columns up to the padded width; the copies back are C-ordered and equal."""
+    from fe.solvers import linear
+
+    rng = np.random.default_rng(5)
+    n = 3 * linear.COPY_CHUNK_ROWS + 17  # several chunks and a short last one
+    b = rng.standard_normal((n, 5))
+    F = linear._fortran_copy(b, np.float32, 8)
+    assert F.flags.f_contiguous and F.shape == (n, 8) and F.dtype == np.float32
+    assert np.array_equal(F[:, :5], b.astype(np.float32)) and not F[:, 5:].any()
+    C = linear._c_copy(F[:, :5], np.float64)
+    assert C.flags.c_contiguous and np.array_equal(C, b.astype(np.float32).astype(np.float64))
+    assert np.array_equal(linear._fortran_copy(b[:, 0], np.float64), b[:, 0])
