@@ -111,17 +111,17 @@ def main() -> None:
                 row[f"max_rel_freq_diff_vs_{method}"] = max(abs(x / y - 1) for x, y in zip(a, b))
         cases.append(row)
     sized = cases[:-1] if args.scipy_default_size > 0 else cases
-    largest = max(sized, key=lambda c: c["block"].get("n_dofs", 0))["block"]
+    biggest = max(sized, key=lambda c: c["block"].get("n_dofs", 0))
+    largest = biggest["block"]
     targets = {"n_dofs": largest.get("n_dofs"), "under_90_s": largest.get("seconds", 1e9) < 90,
                "peak_under_12_gib": largest.get("peak_gib", 1e9) < 12}
-    row = max(sized, key=lambda c: c["block"].get("n_dofs", 0))
-    reference = row.get("issue-reference", {}).get("seconds")
+    reference = biggest.get("issue-reference", {}).get("seconds")
     if reference and "seconds" in largest:
         # the machine's speed against the issue's own measurement, and our time at that speed
+        at_issue_speed = largest["seconds"] * ISSUE_FACTORISATION_S / reference
         targets.update(issue_reference_factorisation_s=ISSUE_FACTORISATION_S, reference_factorisation_s=reference,
-                       machine_slower_by=reference / ISSUE_FACTORISATION_S,
-                       seconds_at_issue_speed=largest["seconds"] * ISSUE_FACTORISATION_S / reference,
-                       under_90_s_at_issue_speed=largest["seconds"] * ISSUE_FACTORISATION_S / reference < 90)
+                       machine_slower_by=reference / ISSUE_FACTORISATION_S, seconds_at_issue_speed=at_issue_speed,
+                       under_90_s_at_issue_speed=at_issue_speed < 90)
     summary = {"n_modes": N_MODES, "cases": cases, "targets_at_largest": targets}
     print("written", write_results(args.name, summary))
 

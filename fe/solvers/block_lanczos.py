@@ -91,8 +91,9 @@ CHOLESKY_QR_MIN_RATIO_DOUBLE = 1e-4
 #: a float64 block whose M-Gram matrix has eigenvalues within this ratio (M-condition up to 100,
 #: as most Lanczos blocks after the first few: 5-22 on the benchmark wheelset) takes one Cholesky
 #: pass, which leaves Q^T M Q - I near eps64 * 100 = 2e-14, the second pass's own rounding level
-#: (a float32 block keeps both: one pass of float32 products leaves some 1e-6, above the 1e-7
-#: departure at which the mixed solve's refinement takes its Ritz vectors as they are)
+#: (a float32 block keeps both: one pass of float32 products leaves some 1e-6, at the 1e-6
+#: departure up to which the mixed solve's refinement takes its Ritz vectors as they are,
+#: fe.solvers.refinement.NEARLY_ORTHONORMAL; with two passes they depart by about 1e-7)
 CHOLESKY_QR_ONE_PASS_RATIO_DOUBLE = 1e-2
 
 

@@ -221,8 +221,9 @@ def _fortran_copy(b: np.ndarray, dtype: type, width: int | None = None) -> np.nd
 
 def _c_copy(x: np.ndarray, dtype: type) -> np.ndarray:
     """A C-ordered copy of ``dtype`` of a solution block x (n,) or (n, k) (PARDISO's are column-major),
-    by row chunks shared among threads (1.1 M x 70 float64: 0.19 s against 0.30 s for numpy's)."""
-    if x.ndim == 1:
+    by row chunks shared among threads (1.1 M x 70 float64: 0.19 s against 0.30 s for numpy's); x
+    itself where it is one already (a single column), as numpy's would give."""
+    if x.ndim == 1 or (x.flags.c_contiguous and x.dtype == dtype):
         return np.ascontiguousarray(x, dtype=dtype)
     out = np.empty(x.shape, dtype=dtype)
 
